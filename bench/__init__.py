@@ -1,0 +1,1 @@
+"""The benchmark harness: CLI, episode loop, methods registry, performance probe."""

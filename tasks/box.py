@@ -1,0 +1,91 @@
+"""The canvas box with a swivelling lid flap, shared by ``pnp_box`` and ``multi_pnp_box``.
+
+An open-top box (origin at the centre of its base, front = local −x, facing the robot at yaw 0)
+whose lid flap pivots about a vertical pin at the box's back-left corner (+x, +y). The flap starts
+closed over the opening and overhangs the walls by a lip; it opens only by being pushed
+(non-prehensile): a push on its front-right corner toward the back swings it about the pin, behind
+the box. Joint friction keeps it where it is left.
+
+Why a vertical pin and not a hinge along the back edge (the first design): lifting a back-hinged
+flap needs fingertips *under* its lip; a top-down hand's fingers then pass through the lip, and a
+hand pitched enough to slide under it runs Panda's joint 6 into its limit over most of the
+workspace (measured: 11/25 placements reachable at 45° pitch). The swivel flap is pushed with the
+same top-down hand as every other stage.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sapien
+import torch
+
+from tasks.geometry import inv, transform_points
+from tasks.primitives import ShapeSet, add_box, add_cylinder_z, add_open_container
+
+BOX_COLOUR = (0.55, 0.45, 0.3, 1)
+FLAP_COLOUR = (0.42, 0.32, 0.2, 1)
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    inner_half: tuple[float, float] = (0.075, 0.065)
+    height: float = 0.09
+    wall: float = 0.008
+    lip: float = 0.012  # overhang of the flap beyond the walls
+    flap_thickness: float = 0.012
+    open_angle: float = np.deg2rad(75.0)  # flap swivel counted as "open"
+    max_angle: float = np.deg2rad(115.0)
+
+    @property
+    def outer_half(self) -> tuple[float, float]:
+        return (self.inner_half[0] + self.wall, self.inner_half[1] + self.wall)
+
+    @property
+    def flap_half(self) -> tuple[float, float]:
+        return (self.outer_half[0] + self.lip, self.outer_half[1] + self.lip)
+
+    @property
+    def pivot(self) -> np.ndarray:
+        """The pin's foot in the box frame: over the back-left wall corner, at the rim."""
+        return np.array([self.inner_half[0] + self.wall / 2, self.inner_half[1] + self.wall / 2, self.height])
+
+
+def build_box(scene, spec: BoxSpec, name: str = "box"):
+    """Returns (articulation, body link, flap link, shapes of the body, shapes of the flap)."""
+    ab = scene.create_articulation_builder()
+    body_shapes, flap_shapes = ShapeSet(), ShapeSet()
+    body = ab.create_link_builder()
+    body.set_name(f"{name}_body")
+    # ≈ 0.9 kg with a grippy base, so that pushing the flap turns the flap, not the box
+    grip = sapien.pysapien.physx.PhysxMaterial(static_friction=1.0, dynamic_friction=0.9, restitution=0.0)
+    add_open_container(body, body_shapes, spec.inner_half, spec.height, spec.wall, BOX_COLOUR, density=2000,
+                       material=grip)
+    flap = ab.create_link_builder(body)
+    flap.set_name(f"{name}_flap")
+    fx, fy = spec.flap_half
+    centre = np.array([0.0, 0.0, spec.height + spec.flap_thickness / 2 + 0.001]) - spec.pivot
+    add_box(flap, flap_shapes, centre, (fx, fy, spec.flap_thickness / 2), FLAP_COLOUR, density=150)
+    add_cylinder_z(flap, flap_shapes, (0, 0, spec.flap_thickness + 0.004), 0.006, 0.004, (0.3, 0.3, 0.3, 1), density=150)
+    x_to_z = [np.cos(-np.pi / 4), 0, np.sin(-np.pi / 4), 0]  # joint x axis → box z axis
+    flap.set_joint_name(f"{name}_pin")
+    flap.set_joint_properties(
+        "revolute", limits=[[0.0, spec.max_angle]],
+        pose_in_parent=sapien.Pose(p=spec.pivot.tolist(), q=x_to_z),
+        pose_in_child=sapien.Pose(q=x_to_z), friction=0.01, damping=0.05,
+    )
+    ab.initial_pose = sapien.Pose(p=[0, 0, 0.5])
+    art = ab.build(name=name, fix_root_link=False)
+    return art, art.links_map[f"{name}_body"], art.links_map[f"{name}_flap"], body_shapes, flap_shapes
+
+
+def flap_angle(art) -> torch.Tensor:
+    return art.get_qpos()[:, 0]
+
+
+def inside_box(T_box: np.ndarray, p_world: np.ndarray, spec: BoxSpec, margin: float = 0.0) -> bool:
+    """Is a point inside the box's inner volume (below its rim)?"""
+    p = transform_points(inv(T_box), np.asarray(p_world)[None])[0]
+    hx, hy = spec.inner_half
+    return bool(abs(p[0]) <= hx - margin and abs(p[1]) <= hy - margin and 0.0 < p[2] < spec.height)
