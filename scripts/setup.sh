@@ -38,15 +38,14 @@ SRC
     exit 1
   fi
 fi
-# ffmpeg-less video: imageio-ffmpeg ships its own binary on PyPI.
+# (videos need no system ffmpeg: imageio-ffmpeg ships its own binary on PyPI)
 
 if [ ! -x "$VENV/bin/python" ]; then
   python3 -m venv "$VENV"
 fi
-"$VENV/bin/pip" install -q --upgrade pip==24.3.1
 # torch first, pinned to the CPU build on local disk (an unpinned torch pulls CUDA).
 "$VENV/bin/pip" install -q torch==2.13.0
 "$VENV/bin/pip" install -q -r requirements.lock
 "$VENV/bin/pip" install -q --no-deps -e .
 "$VENV/bin/python" -m bench.renderer_check
-echo "[setup] done: activate with 'source $VENV/bin/activate'"
+echo "[setup] done; the CLI is $VENV/bin/bench (or 'source $VENV/bin/activate' and use 'bench')"

@@ -21,7 +21,7 @@ from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import SimConfig
 
-from tasks.geometry import look_down, matrix_to_quat_wxyz, pose_to_matrix, so3_exp
+from tasks.geometry import ee_pose_action, look_down, matrix_to_quat_wxyz, pose_to_matrix, so3_exp
 from tasks.primitives import ShapeSet, add_box, add_cylinder_z, add_sphere
 from tasks.regions import Placement, PlacementSpec, sample_placement
 from tasks.robot import WRIST_CAMERA_UID, PandaSID, solve_ik  # noqa: F401  (registers panda_sid)
@@ -205,6 +205,10 @@ class SIDTaskEnv(BaseEnv):
     def look_pose(self) -> np.ndarray:
         """This episode's start look pose of the TCP (world, 4×4)."""
         return self._look_matrix(self.placement.look_offset)
+
+    def look_action(self, gripper: float = 1.0) -> np.ndarray:
+        """The ``pd_ee_pose`` action that holds the episode's look pose."""
+        return ee_pose_action(np.linalg.inv(self.base_pose()) @ self.look_pose(), gripper)
 
     def is_grasped(self, key: str) -> bool:
         return bool(self.agent.is_grasping(self.objects[key]).any())

@@ -89,3 +89,27 @@ def inside_box(T_box: np.ndarray, p_world: np.ndarray, spec: BoxSpec, margin: fl
     p = transform_points(inv(T_box), np.asarray(p_world)[None])[0]
     hx, hy = spec.inner_half
     return bool(abs(p[0]) <= hx - margin and abs(p[1]) <= hy - margin and 0.0 < p[2] < spec.height)
+
+
+def flap_keepout(spec: BoxSpec, box_key: str = "box", clearance: float = 0.05):
+    """A placement rule: no other object within ``clearance`` of the area the open flap covers
+    (behind the box, at rim height), where the hand could not reach down to it."""
+    fx, fy = spec.flap_half
+    px, py = spec.pivot[:2]
+    # the flap swung by ~85-115° about the pin: it spans x ∈ [px, px + 2·fy], y ∈ [py − 2·fx, py]
+    lo = np.array([px - 0.02, py - 2 * fx - 0.02]) - clearance
+    hi = np.array([px + 2 * fy + 0.02, py + 0.02]) + clearance
+
+    def ok(objs: dict) -> bool:
+        bx, by, byaw = objs[box_key]
+        c, s = np.cos(byaw), np.sin(byaw)
+        for key, (x, y, _) in objs.items():
+            if key == box_key:
+                continue
+            dx, dy = x - bx, y - by
+            local = np.array([c * dx + s * dy, -s * dx + c * dy])
+            if np.all(local >= lo) and np.all(local <= hi):
+                return False
+        return True
+
+    return ok

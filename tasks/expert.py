@@ -42,6 +42,8 @@ class Phase:
     timeout: int = 120  # steps before the phase gives up waiting and moves on
     fallback: str | None = None  # phase to go back to if the target jumps away (re-planning)
     abort_dist: float = 0.04  # lateral jump of the target that triggers the fallback
+    guard: Callable[[ScriptedExpert], bool] | None = None  # must hold during the phase (e.g. still grasped)
+    on_guard_fail: str | None = None  # phase to go back to when the guard fails (e.g. pre-grasp)
 
 
 class ScriptedExpert:
@@ -88,6 +90,10 @@ class ScriptedExpert:
             for key in env.object_keys:
                 self.pose(key)  # freeze the initial state when re-planning is off
         p = self.phase
+        if p.guard is not None and p.on_guard_fail and self.steps_in_phase > 2 and not p.guard(self):
+            self._enter(self.index[p.on_guard_fail])
+            self.memory.clear()
+            p = self.phase
         goal = p.target(self)
         if self.replan and p.fallback and self._goal0 is not None:
             if np.linalg.norm(goal[:2, 3] - self._goal0[:2, 3]) > p.abort_dist:

@@ -8,7 +8,7 @@ from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 
 from tasks.base import SIDTaskEnv, Stage, TaskInfo
-from tasks.box import BoxSpec, build_box, flap_angle, inside_box
+from tasks.box import BoxSpec, build_box, flap_angle, flap_keepout, inside_box
 from tasks.disturbances import DisturbanceCase, Trigger
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN, Phase, ScriptedExpert, tcp_at
 from tasks.geometry import look_down, nearest_heading, yaw_of
@@ -79,6 +79,7 @@ class PnPBoxEnv(SIDTaskEnv):
             "object": Region(nominal=(-0.12, -0.12), workspace=(-0.30, 0.10, -0.25, 0.25)),
         },
         default_separation=0.20,
+        validator=flap_keepout(BoxSpec()),
     )
     disturbance_cases = (
         DisturbanceCase("displace_object", Trigger("approach", "object", 0.12, after_stage=0), "object",
@@ -114,6 +115,10 @@ class PnPBoxEnv(SIDTaskEnv):
         self.box.set_qvel(torch.zeros(1, 1))
         ox, oy, oyaw = placement.objects["object"]
         self._set_actor_pose(self.objects["object"], (ox, oy, 1e-3), oyaw)
+
+    @property
+    def object_specs(self) -> dict[str, dict]:
+        return {"object": self.object_spec}
 
     def clutter_lookalikes(self):
         return [(self.object_spec["kind"], tuple(self.object_spec["size"]))]
@@ -178,13 +183,19 @@ def flap_phases(env, stage: int) -> list[Phase]:
     return phases
 
 
-def return_phase(stage: int, name: str = "return", gripper: float = GRIPPER_OPEN) -> Phase:
-    return Phase(name, stage, "return", lambda ex: ex.env.look_pose(), gripper, speed=0.02, tol=0.01)
+def return_phase(stage: int, name: str = "return", gripper: float = GRIPPER_OPEN, holding: str | None = None) -> Phase:
+    """Back to the episode's look pose (between stages); ``holding`` = the key that must stay grasped."""
+    return Phase(name, stage, "return", lambda ex: ex.env.look_pose(), gripper, speed=0.02, tol=0.01,
+                 guard=_holding(holding) if holding else None, on_guard_fail=f"pregrasp_{holding}" if holding else None)
+
+
+def _holding(key: str):
+    return lambda ex: ex.env.is_grasped(key)
 
 
 def pick_phases(env, stage: int, key: str, lift: float = 0.15) -> list[Phase]:
     """Top-down grasp of a primitive object, then lift."""
-    spec = env.object_spec if key == "object" else env.object_specs[key]
+    spec = env.object_specs[key]
     h = object_height(spec)
     grip_z = max(h / 2, h - 0.02)  # pads on the upper part of tall objects, the middle of short ones
 
@@ -207,33 +218,32 @@ def pick_phases(env, stage: int, key: str, lift: float = 0.15) -> list[Phase]:
     return [
         Phase(f"pregrasp_{key}", stage, "approach", lambda ex: above(ex, 0.10), GRIPPER_OPEN, tol=0.008),
         Phase(f"descend_{key}", stage, "approach", lambda ex: above(ex, 0.0), GRIPPER_OPEN, speed=0.008, tol=0.005,
-              fallback=f"pregrasp_{key}", abort_dist=0.02),
+              fallback=f"pregrasp_{key}", abort_dist=0.02, timeout=40),
         Phase(f"close_{key}", stage, "interact", lambda ex: above(ex, 0.0), GRIPPER_CLOSED, dwell=8, tol=0.02,
               timeout=15),
-        Phase(f"lift_{key}", stage, "interact", lifted, GRIPPER_CLOSED, speed=0.01, tol=0.015),
+        Phase(f"lift_{key}", stage, "interact", lifted, GRIPPER_CLOSED, speed=0.01, tol=0.015,
+              guard=_holding(key), on_guard_fail=f"pregrasp_{key}"),
     ]
 
 
 def place_phases(env, stage: int, key: str, target_local=(0.0, 0.0)) -> list[Phase]:
-    """Carry the grasped object over the box and release it inside."""
+    """Carry the grasped object over the box and release it just above the rim."""
     spec = env.box_spec
 
     def over(ex, dz):
+        if f"inhand_{key}" not in ex.memory:  # the object's offset from the TCP, measured once
+            ex.memory[f"inhand_{key}"] = ex.env.tcp_pose()[:3, 3] - ex.env.object_pose(key)[:3, 3]
+        offset = ex.memory[f"inhand_{key}"]
         T_box = ex.pose("box")
         p = (T_box @ np.array([target_local[0], target_local[1], spec.height + dz, 1.0]))[:3]
-        tcp, obj = ex.env.tcp_pose(), ex.env.object_pose(key)
-        p = p + (tcp[:3, 3] - obj[:3, 3]) * np.array([1, 1, 0])  # the object, not the TCP, over the target
-        # keep the grasp heading nearest to the box's (fewer wrist turns)
-        yaw = yaw_of(tcp[:3, :3])
-        R = look_down(yaw)
-        return tcp_at(p + np.array([0, 0, (tcp[2, 3] - obj[2, 3])]), R)
+        return tcp_at(p + offset, look_down(yaw_of(ex.env.tcp_pose()[:3, :3])))
 
+    held = dict(guard=_holding(key), on_guard_fail=f"pregrasp_{key}")
     return [
-        Phase(f"carry_{key}", stage, "approach", lambda ex: over(ex, 0.10), GRIPPER_CLOSED, tol=0.012,
-              fallback=None),
-        Phase(f"lower_{key}", stage, "interact", lambda ex: over(ex, 0.03), GRIPPER_CLOSED, speed=0.008, tol=0.01,
-              fallback=f"carry_{key}", abort_dist=0.03),
-        Phase(f"release_{key}", stage, "interact", lambda ex: over(ex, 0.03), GRIPPER_OPEN, dwell=6, tol=0.03,
+        Phase(f"carry_{key}", stage, "approach", lambda ex: over(ex, 0.10), GRIPPER_CLOSED, tol=0.012, **held),
+        Phase(f"lower_{key}", stage, "interact", lambda ex: over(ex, 0.01), GRIPPER_CLOSED, speed=0.008, tol=0.01,
+              fallback=f"carry_{key}", abort_dist=0.03, **held),
+        Phase(f"release_{key}", stage, "interact", lambda ex: over(ex, 0.01), GRIPPER_OPEN, dwell=6, tol=0.03,
               timeout=12),
         Phase(f"clear_{key}", stage, "interact",
               lambda ex: tcp_at((ex.pose("box") @ np.array([0, 0, spec.height + 0.15, 1.0]))[:3], ex.env.tcp_pose()[:3, :3]),
@@ -244,7 +254,7 @@ def place_phases(env, stage: int, key: str, target_local=(0.0, 0.0)) -> list[Pha
 def make_expert(env, replan: bool = True) -> ScriptedExpert:
     env = env.unwrapped
     phases = (flap_phases(env, 0) + [return_phase(0, "return_0", GRIPPER_OPEN)]
-              + pick_phases(env, 1, "object") + [return_phase(1, "return_1", GRIPPER_CLOSED)]
+              + pick_phases(env, 1, "object") + [return_phase(1, "return_1", GRIPPER_CLOSED, holding="object")]
               + place_phases(env, 2, "object"))
     return ScriptedExpert(env, phases, replan=replan)
 

@@ -15,6 +15,7 @@ Placements are pure functions of a numpy RNG, so a seed fixes them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -87,6 +88,8 @@ class PlacementSpec:
     regions: dict[str, Region]
     min_separation: dict[tuple[str, str], float] = field(default_factory=dict)
     default_separation: float = 0.12
+    # optional scene-validity rule on a whole placement (e.g. nothing where a lid swings open)
+    validator: Callable[[dict[str, tuple[float, float, float]]], bool] | None = None
 
     def separation(self, a: str, b: str) -> float:
         return self.min_separation.get((a, b), self.min_separation.get((b, a), self.default_separation))
@@ -104,12 +107,12 @@ def sample_placement(spec: PlacementSpec, mode: str, rng: np.random.RandomState)
     if mode not in PLACEMENT_MODES:
         raise ValueError(f"unknown placement mode {mode!r}; choose from {PLACEMENT_MODES}")
     keys = list(spec.regions)
-    for _ in range(1000):
+    for _ in range(5000):
         objs = {k: spec.regions[k].sample(mode, rng) for k in keys}
         ok = all(
             np.hypot(objs[a][0] - objs[b][0], objs[a][1] - objs[b][1]) >= spec.separation(a, b)
             for i, a in enumerate(keys) for b in keys[i + 1:]
-        )
+        ) and (spec.validator is None or spec.validator(objs))
         if ok:
             break
     else:

@@ -1,0 +1,69 @@
+"""Camera captures on demand (rendering is the CPU bottleneck: capture only when a consumer needs it).
+
+Camera frame convention: OpenCV (x right, y down, z forward), DESIGN.md §4. SAPIEN's position
+texture is in the camera's OpenGL frame (x right, y up, looking down −z), in millimetres as int16.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tasks.geometry import inv, pose_to_matrix
+
+WRIST = "hand_camera"
+GLOBAL = "global_camera"
+_GL_TO_CV = np.array([1.0, -1.0, -1.0], dtype=np.float32)
+
+
+def capture(env, uid: str, rgb: bool = True) -> dict:
+    """Render one camera and return its valid pixels as a cloud in the camera's OpenCV frame:
+    ``points`` (N, 3) m, ``seg`` (N,) per-scene segmentation ids, ``rgb`` (N, 3) uint8 (if asked),
+    and ``image`` (H, W, 3) when ``rgb``."""
+    u = env.unwrapped
+    u.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+    cam = u.scene.sensors[uid]
+    cam.capture()
+    obs = cam.get_obs(rgb=rgb, depth=False, position=True, segmentation=True)
+    pos = obs["position"][0].cpu().numpy().reshape(-1, 3).astype(np.float32) / 1000.0
+    seg = obs["segmentation"][0].cpu().numpy().reshape(-1)
+    keep = pos[:, 2] < 0
+    out = {"points": pos[keep] * _GL_TO_CV, "seg": seg[keep].astype(np.int32)}
+    if rgb:
+        img = obs["rgb"][0].cpu().numpy()
+        out["image"] = img
+        out["rgb"] = img.reshape(-1, 3)[keep]
+    return out
+
+
+def extrinsic_cv(env, uid: str) -> np.ndarray:
+    """World → camera (OpenCV) transform, 4×4."""
+    cam = env.unwrapped.scene.sensors[uid]
+    E = np.eye(4)
+    E[:3, :] = cam.camera.get_extrinsic_matrix()[0].cpu().numpy()
+    return E
+
+
+def intrinsic(env, uid: str) -> np.ndarray:
+    return env.unwrapped.scene.sensors[uid].camera.get_intrinsic_matrix()[0].cpu().numpy()
+
+
+def hand_eye(env) -> np.ndarray:
+    """T^{ee}_c: the wrist camera's (OpenCV) pose in the TCP frame, T^{ee}_c = (T^w_tcp)^{-1} (E_cv)^{-1}."""
+    u = env.unwrapped
+    return inv(pose_to_matrix(u.agent.tcp.pose)) @ inv(extrinsic_cv(env, WRIST))
+
+
+def object_in_camera(env, key: str, uid: str = WRIST) -> np.ndarray:
+    """Ground-truth T^c_obj of an object key (camera = OpenCV frame of ``uid``)."""
+    return extrinsic_cv(env, uid) @ env.unwrapped.object_pose(key)
+
+
+def segment_counts(env, uid: str = WRIST) -> dict[str, int]:
+    """Pixels of each object key (and the gripper) visible in a camera right now."""
+    u = env.unwrapped
+    seg = capture(env, uid, rgb=False)["seg"]
+    out = {k: int(np.isin(seg, u.segmentation_ids(k)).sum()) for k in u.object_keys}
+    out["gripper"] = int(np.isin(seg, u.gripper_segmentation_ids()).sum())
+    if u.clutter:
+        out["distractors"] = int(np.isin(seg, u.distractor_segmentation_ids()).sum())
+    return out

@@ -1,0 +1,61 @@
+import numpy as np
+import torch
+
+from tasks.geometry import pq_to_matrix
+
+
+def _checks(env):
+    return [bool(c[0]) for c in env.unwrapped.stage_checks()]
+
+
+def _settle(env, n=15):
+    u = env.unwrapped
+    for _ in range(n):
+        env.step(u.look_action())
+
+
+def test_open_box_check(pnp_env):
+    pnp_env.reset(seed=5)
+    u = pnp_env.unwrapped
+    assert not _checks(pnp_env)[0]
+    u.box.set_qpos(torch.tensor([[np.deg2rad(80)]]))
+    assert _checks(pnp_env)[0]
+    u.box.set_qpos(torch.tensor([[np.deg2rad(60)]]))
+    assert not _checks(pnp_env)[0]
+
+
+def test_place_check_solved_and_unsolved(pnp_env):
+    pnp_env.reset(seed=5)
+    u = pnp_env.unwrapped
+    u.box.set_qpos(torch.tensor([[np.deg2rad(100)]]))
+    T_box = u.object_pose("box")
+    inside = T_box @ pq_to_matrix([0.0, 0.0, 0.02], [1, 0, 0, 0])
+    u.set_object_pose("object", inside)
+    _settle(pnp_env)
+    assert _checks(pnp_env)[2], "object resting inside the open box must count as placed"
+    beside = T_box @ pq_to_matrix([0.0, u.box_spec.outer_half[1] + 0.05, 0.001], [1, 0, 0, 0])
+    u.set_object_pose("object", beside)
+    _settle(pnp_env)
+    assert not _checks(pnp_env)[2]
+    u.set_object_pose("object", inside)
+    u.box.set_qpos(torch.tensor([[0.0]]))  # inside but the flap closed over it: not a solved state
+    assert not _checks(pnp_env)[2]
+
+
+def test_pick_check_needs_grasp_and_lift(pnp_env):
+    import tasks
+
+    pnp_env.reset(seed=2)
+    u = pnp_env.unwrapped
+    T = u.object_pose("object")
+    T[2, 3] += 0.10  # lifted but not grasped (mid-air teleport)
+    u.set_object_pose("object", T)
+    assert not _checks(pnp_env)[1]
+    pnp_env.reset(seed=2)
+    ex = tasks.get_task("pnp_box").make_expert(pnp_env)
+    for _ in range(400):
+        _, _, _, _, info = pnp_env.step(ex.act())
+        if ex.phase.name == "return_1":
+            break
+    assert ex.phase.name == "return_1"
+    assert _checks(pnp_env)[1], "grasped and lifted by the expert"

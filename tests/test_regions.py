@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+
+import tasks
+from tasks.regions import OOD_POS_MARGIN, OOD_YAW_MARGIN, LOOK_ROT_MAX, LOOK_SHIFT_MAX, Region, sample_placement
+
+
+@pytest.mark.parametrize("task", sorted(tasks.TASKS))
+def test_regions_are_honest(task):
+    """ID ≤ 10 × 10 cm, ±10°; workspace ≥ 40 × 50 cm (the box's reach-limited 31 × 56 cm is the
+    documented exception), yaw ≥ ±45°."""
+    spec = tasks.get_task(task).env_cls.placement_spec
+    for key, r in spec.regions.items():
+        assert r.id_half[0] <= 0.05 + 1e-9 and r.id_half[1] <= 0.05 + 1e-9
+        assert r.id_yaw_half <= np.deg2rad(10) + 1e-9
+        xmin, xmax, ymin, ymax = r.workspace
+        dims = sorted([xmax - xmin, ymax - ymin])
+        assert dims[1] >= 0.50 - 1e-9, (key, dims)
+        assert dims[0] >= 0.40 - 1e-9 or key == "box", (key, dims)
+        assert r.ws_yaw_half >= np.deg2rad(45) - 1e-9
+
+
+@pytest.mark.parametrize("task", sorted(tasks.TASKS))
+def test_placements_fall_in_their_regions(task):
+    spec = tasks.get_task(task).env_cls.placement_spec
+    for mode in ("id", "ood", "workspace"):
+        rng = np.random.RandomState(7)
+        for _ in range(50):
+            pl = sample_placement(spec, mode, rng)
+            for key, (x, y, yaw) in pl.objects.items():
+                r = spec.regions[key]
+                assert r.in_workspace(x, y, yaw)
+                if mode == "id":
+                    assert r.in_id(x, y, yaw)
+                if mode == "ood":
+                    dpos, dyaw = r.ood_margin(x, y, yaw)
+                    assert dpos >= OOD_POS_MARGIN - 1e-9 or dyaw >= OOD_YAW_MARGIN - 1e-9
+                    assert not r.in_id(x, y, yaw)
+            shift, rot = map(np.asarray, pl.look_offset)
+            if mode == "id":
+                assert not shift.any() and not rot.any()
+            else:
+                assert np.linalg.norm(shift) <= LOOK_SHIFT_MAX + 1e-9 and np.linalg.norm(rot) <= LOOK_ROT_MAX + 1e-9
+
+
+def test_placement_is_a_function_of_the_seed():
+    spec = tasks.get_task("pnp_box").env_cls.placement_spec
+    a = sample_placement(spec, "ood", np.random.RandomState(123))
+    b = sample_placement(spec, "ood", np.random.RandomState(123))
+    c = sample_placement(spec, "ood", np.random.RandomState(124))
+    assert a == b and a != c
+
+
+def test_ood_margin_is_measured_outside_the_id_box():
+    r = Region(nominal=(0.0, 0.0), id_half=(0.05, 0.05), workspace=(-0.3, 0.3, -0.3, 0.3))
+    assert r.ood_margin(0.0, 0.0, 0.0) == (0.0, 0.0)
+    assert np.isclose(r.ood_margin(0.09, 0.0, 0.0)[0], 0.04)
+    assert not r.is_ood(0.09, 0.0, 0.0)  # only 4 cm outside
+    assert r.is_ood(0.11, 0.0, 0.0)
+    assert r.is_ood(0.0, 0.0, np.deg2rad(31))  # 21° outside the ±10° range
+    assert not r.is_ood(0.0, 0.0, np.deg2rad(25))
+
+
+def test_region_rejects_id_outside_workspace():
+    with pytest.raises(ValueError):
+        Region(nominal=(0.28, 0.0), workspace=(-0.3, 0.3, -0.3, 0.3))
