@@ -21,7 +21,7 @@ def _run_until_fired(task, index, stream="workspace", max_steps=600):
     ctx.env = env
     policy.reset(ctx)
     before = None
-    for t in range(max_steps):
+    for t in range(max_steps):  # noqa: B007 (t is returned)
         before = u.object_pose(case.object_key)
         _, _, _, _, info = env.step(policy.act(None)["action"])
         if info["disturbance"]["fired"]:

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import tasks
-from tasks.regions import OOD_POS_MARGIN, OOD_YAW_MARGIN, LOOK_ROT_MAX, LOOK_SHIFT_MAX, Region, sample_placement
+from tasks.regions import LOOK_ROT_MAX, LOOK_SHIFT_MAX, OOD_POS_MARGIN, OOD_YAW_MARGIN, Region, sample_placement
 
 
 @pytest.mark.parametrize("task", sorted(tasks.TASKS))
