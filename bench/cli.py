@@ -136,6 +136,40 @@ def _print_summary(s: dict) -> None:
           + f", {s['wall_s']}s")
 
 
+def cmd_protocol(args) -> int:
+    """How often a distractor is in the wrist view at the look pose (clutter setting, both streams)."""
+    import tasks
+    from bench.episode import make_env
+    from bench.seeding import episode_seed
+    from tasks.perception import segment_counts
+
+    task_ids = args.task or list(tasks.TASKS)
+    for t in task_ids:
+        try:
+            tasks.get_task(t)
+        except KeyError as e:
+            raise UsageError(str(e.args[0])) from None
+    rows = []
+    for t in task_ids:
+        for stream in ("id", "workspace"):
+            env = make_env(t, "clutter", stream)
+            seen, n_active = 0, []
+            for i in range(args.trials):
+                env.reset(seed=episode_seed(t, "clutter", stream, i, args.seed), options={"episode_index": i})
+                seen += segment_counts(env).get("distractors", 0) > 0
+                n_active.append(len(env.unwrapped.active_distractors))
+            env.close()
+            rows.append({"task": t, "stream": stream, "episodes": args.trials, "distractor_in_view": seen / args.trials,
+                         "mean_distractors": sum(n_active) / len(n_active)})
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        for r in rows:
+            print(f"{r['task']:14s} clutter@{r['stream']:9s} distractor in the wrist view at the look pose: "
+                  f"{r['distractor_in_view']:.0%} of {r['episodes']} episodes ({r['mean_distractors']:.1f} distractors placed)")
+    return 0
+
+
 def cmd_perf(args) -> int:
     from bench.perf import main as perf_main
 
@@ -165,6 +199,12 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     pr.add_argument("--video", metavar="DIR", help="write an mp4 per episode (global camera view)")
     pr.set_defaults(func=cmd_run)
+    pc = sub.add_parser("protocol", help="clutter check: distractor in the wrist view at the look pose")
+    pc.add_argument("--task", action="append")
+    pc.add_argument("--trials", type=int, default=50)
+    pc.add_argument("--seed", type=int, default=0)
+    pc.add_argument("--json", action="store_true")
+    pc.set_defaults(func=cmd_protocol)
     pp = sub.add_parser("perf", help="performance probe: physics steps/s, capture ms, expert episode time")
     pp.add_argument("--task", action="append", help="task(s) for the expert-episode timing; default: all")
     pp.add_argument("--json", action="store_true")

@@ -298,35 +298,42 @@ class SIDTaskEnv(BaseEnv):
         return out
 
     def _place_distractors(self, rng: np.random.RandomState) -> None:
+        """3-6 distractors, non-overlapping (1 cm gaps), the first ones each within 10 cm (surface
+        to surface) of a stage's target, the others anywhere in the workspace; a target-sized one
+        always among them."""
         n = int(rng.randint(3, 7))
         order = list(rng.permutation(len(self.distractors)))
         lookalikes = len(self.clutter_lookalikes())
-        if lookalikes:  # at least one target-sized distractor in every cluttered episode
+        if lookalikes:
             first = [i for i in order if i < lookalikes][0]
             order.remove(first)
             order.insert(0, first)
-        chosen = order[:n]
         occupied = self._occupied()
-        targets = [self.object_pose(s.object_key)[:2, 3] for s in self.stages]
-        targets = [t for i, t in enumerate(targets) if all(np.linalg.norm(t - u) > 1e-3 for u in targets[:i])]
-        self.active_distractors = []
+        targets = []
+        for s in self.stages:
+            if s.object_key not in [t[0] for t in targets]:
+                T = self.object_pose(s.object_key)
+                targets.append((s.object_key, T[:2, 3], self.object_shapes[s.object_key].footprint_radius()))
         xmin, xmax, ymin, ymax = next(iter(self.placement_spec.regions.values())).workspace
-        for j, idx in enumerate(chosen):
+        self.active_distractors = []
+        for idx in order:
+            if len(self.active_distractors) == n:
+                break
             r = self.distractor_shapes[idx].footprint_radius()
-            placed = False
-            for _ in range(200):
-                if j < len(targets):  # one distractor within 10 cm of each stage target
-                    ang, dist = rng.uniform(0, 2 * np.pi), rng.uniform(0.0, 0.10)
-                    x, y = targets[j][0] + dist * np.cos(ang), targets[j][1] + dist * np.sin(ang)
+            j = len(self.active_distractors)
+            for _ in range(500):
+                if j < len(targets):
+                    _, c, rt = targets[j]
+                    ang, gap = rng.uniform(0, 2 * np.pi), rng.uniform(0.01, 0.10)
+                    x, y = c[0] + (rt + r + gap) * np.cos(ang), c[1] + (rt + r + gap) * np.sin(ang)
                 else:
                     x, y = rng.uniform(xmin - 0.05, xmax + 0.05), rng.uniform(ymin - 0.05, ymax + 0.05)
-                if all(np.hypot(x - ox, y - oy) >= r + orad + 0.01 for ox, oy, orad in occupied):
-                    placed = True
+                if abs(y) < TABLE_HALF[1] - 0.05 and x > ROBOT_BASE[0] + 0.25 and all(
+                        np.hypot(x - ox, y - oy) >= r + orad + 0.01 for ox, oy, orad in occupied):
+                    self._set_actor_pose(self.distractors[idx], (x, y, 0.0), rng.uniform(-np.pi, np.pi))
+                    occupied.append((x, y, r))
+                    self.active_distractors.append(int(idx))
                     break
-            if placed:
-                self._set_actor_pose(self.distractors[idx], (x, y, 0.0), rng.uniform(-np.pi, np.pi))
-                occupied.append((x, y, r))
-                self.active_distractors.append(int(idx))
         for idx in range(len(self.distractors)):
             if idx not in self.active_distractors:
                 self._set_actor_pose(self.distractors[idx], (PARK[0] + idx, PARK[1], -0.75))

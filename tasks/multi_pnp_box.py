@@ -66,8 +66,8 @@ class MultiPnPBoxEnv(SIDTaskEnv):
     disturbance_cases = (
         DisturbanceCase("displace_object_1", Trigger("approach", "object_1", 0.12, after_stage=2), "object_1",
                         distance=(0.05, 0.15)),
-        DisturbanceCase("rotate_object_0", Trigger("approach", "object_0", 0.12, after_stage=0), "object_0",
-                        distance=(0.0, 0.02), angle=(np.deg2rad(15), np.deg2rad(45))),
+        DisturbanceCase("displace_rotate_object_0", Trigger("approach", "object_0", 0.12, after_stage=0), "object_0",
+                        distance=(0.05, 0.15), angle=(np.deg2rad(15), np.deg2rad(45))),
         DisturbanceCase("move_box", Trigger("lifted", "object_0", 0.03), "box", distance=(0.05, 0.15)),
     )
     max_steps = 1350  # ≈ 2.5 × the expert's median episode (≈ 535 steps in id)

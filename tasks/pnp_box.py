@@ -84,8 +84,8 @@ class PnPBoxEnv(SIDTaskEnv):
     disturbance_cases = (
         DisturbanceCase("displace_object", Trigger("approach", "object", 0.12, after_stage=0), "object",
                         distance=(0.05, 0.15)),
-        DisturbanceCase("rotate_object", Trigger("approach", "object", 0.12, after_stage=0), "object",
-                        distance=(0.0, 0.02), angle=(np.deg2rad(15), np.deg2rad(45))),
+        DisturbanceCase("displace_rotate_object", Trigger("approach", "object", 0.12, after_stage=0), "object",
+                        distance=(0.05, 0.15), angle=(np.deg2rad(15), np.deg2rad(45))),
         DisturbanceCase("move_box", Trigger("lifted", "object", 0.03), "box", distance=(0.05, 0.15)),
     )
     max_steps = 600  # ≈ 2.5 × the expert's median episode (240 steps, id + ood)
