@@ -81,6 +81,10 @@ class SIDTaskEnv(BaseEnv):
         self.distractor_shapes: list[ShapeSet] = []
         self.active_distractors: list[int] = []
         self._look_qpos_cache: dict = {}
+        # Rebuild the physics scene at every reset: PhysX carries state across resets (contact
+        # caches, sleeping bodies), and with it episode i would depend on the episodes run before
+        # it — measured on pour_water. Costs ≈ 1 s a reset; pairing across methods needs it.
+        kwargs.setdefault("reconfiguration_freq", 1)
         kwargs.setdefault("control_mode", "pd_ee_pose")
         kwargs.setdefault("obs_mode", "state_dict")
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
@@ -109,6 +113,8 @@ class SIDTaskEnv(BaseEnv):
         self.scene.add_directional_light([-0.5, -0.2, -1.0], [0.3, 0.3, 0.3], shadow=False)
 
     def _load_scene(self, options: dict):
+        self.objects, self.object_shapes, self.object_parts, self.object_articulation = {}, {}, {}, {}
+        self.distractors, self.distractor_shapes, self.active_distractors = [], [], []
         b = self.scene.create_actor_builder()
         add_box(b, None, (0, 0, -TABLE_HALF[2]), TABLE_HALF, (0.62, 0.52, 0.42, 1))
         b.initial_pose = sapien.Pose()

@@ -15,9 +15,10 @@ from tasks.pnp_box import build_object, flap_phases, pick_phases, place_phases, 
 from tasks.regions import PlacementSpec, Region
 
 OBJECTS = {
-    "object_0": {"kind": "box", "size": [0.02, 0.02, 0.02], "color": [0.2, 0.45, 0.85, 1.0]},
-    "object_1": {"kind": "cylinder", "size": [0.02, 0.025], "color": [0.85, 0.3, 0.25, 1.0]},
-    "object_2": {"kind": "box", "size": [0.025, 0.0175, 0.02], "color": [0.3, 0.7, 0.35, 1.0]},
+    # ≈ 5 cm objects: smaller ones fall under 300 wrist-camera points at the workspace's far corners
+    "object_0": {"kind": "box", "size": [0.024, 0.024, 0.024], "color": [0.2, 0.45, 0.85, 1.0]},
+    "object_1": {"kind": "cylinder", "size": [0.025, 0.025], "color": [0.85, 0.3, 0.25, 1.0]},
+    "object_2": {"kind": "box", "size": [0.028, 0.02, 0.024], "color": [0.3, 0.7, 0.35, 1.0]},
 }
 # where each object goes, in the box frame (a triangle of slots in the 15 × 13 cm opening)
 SLOTS = {"object_0": (-0.035, -0.03), "object_1": (-0.035, 0.03), "object_2": (0.035, 0.0)}

@@ -30,7 +30,7 @@ def test_declarations(task_env):
     assert set(u.symmetries.values()) <= set(SYMMETRIES)
     assert len(u.disturbance_cases) >= 2
     assert all(c.duration >= 5 for c in u.disturbance_cases)
-    assert u.max_steps == env.spec.max_episode_steps
+    assert u.max_steps == gym.spec(tasks.get_task(task).env_id).max_episode_steps
     env.reset(seed=0)
     for key in u.object_keys:
         assert u.segmentation_ids(key)
