@@ -25,6 +25,8 @@ from tasks.geometry import inv, transform_points
 from tasks.primitives import ShapeSet, add_box, add_cylinder_z, add_open_container
 
 BOX_COLOUR = (0.55, 0.45, 0.3, 1)
+BOX_REACH_LIMIT = ("the flap push starts 11 cm in front of the box and ends 17 cm behind it: box centre x in "
+                   "[-0.25, 0.06] (0.37-0.68 m from the base), y widened to 56 cm; yaw 45 deg")
 FLAP_COLOUR = (0.42, 0.32, 0.2, 1)
 
 

@@ -149,8 +149,10 @@ class DisturbanceWrapper(gym.Wrapper):
         direction first, then other directions at the same distance."""
         region = u.placement_spec.regions.get(key)
         r_self = u.object_shapes[key].footprint_radius()
+        art = u.object_articulation.get(key)  # parts of the moved articulation move with it
         others = [(u.object_pose(k)[:2, 3], u.object_shapes[k].footprint_radius())
-                  for k in u.object_shapes if k != key and not u.is_grasped(k)]
+                  for k in u.object_shapes if k != key and not u.is_grasped(k)
+                  and not (art is not None and getattr(u.objects[k], "articulation", None) is art)]
         for j in (0, 1, -1, 2, -2, 3, -3, 4, -4, 5, -5, 6, -6, 7, -7, 8, -8, 9, -9, 10, -10, 11, -11, 12):
             ang = self._dir + j * np.deg2rad(15.0)
             p = T0[:2, 3] + self._dist * np.array([np.cos(ang), np.sin(ang)])

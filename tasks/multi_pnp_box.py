@@ -8,7 +8,7 @@ from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 
 from tasks.base import SIDTaskEnv, Stage, TaskInfo
-from tasks.box import BoxSpec, build_box, flap_angle, flap_keepout, inside_box
+from tasks.box import BOX_REACH_LIMIT, BoxSpec, build_box, flap_angle, flap_keepout, inside_box
 from tasks.disturbances import DisturbanceCase, Trigger
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN, ScriptedExpert
 from tasks.pnp_box import build_object, flap_phases, pick_phases, place_phases, return_phase
@@ -55,7 +55,8 @@ class MultiPnPBoxEnv(SIDTaskEnv):
     box_spec = BoxSpec()
     placement_spec = PlacementSpec(
         regions={
-            "box": Region(nominal=(-0.08, 0.13), workspace=(-0.25, 0.06, -0.28, 0.28), ws_yaw_half=np.deg2rad(45.0)),
+            "box": Region(nominal=(-0.08, 0.13), workspace=(-0.25, 0.06, -0.28, 0.28), ws_yaw_half=np.deg2rad(45.0),
+                          reach_limit=BOX_REACH_LIMIT),
             "object_0": Region(nominal=(-0.17, -0.07), workspace=_OBJECT_WS),
             "object_1": Region(nominal=(-0.06, -0.15), workspace=_OBJECT_WS),
             "object_2": Region(nominal=(-0.20, -0.20), workspace=_OBJECT_WS),

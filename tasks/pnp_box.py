@@ -8,7 +8,7 @@ from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 
 from tasks.base import SIDTaskEnv, Stage, TaskInfo
-from tasks.box import BoxSpec, build_box, flap_angle, flap_keepout, inside_box
+from tasks.box import BOX_REACH_LIMIT, BoxSpec, build_box, flap_angle, flap_keepout, inside_box
 from tasks.disturbances import DisturbanceCase, Trigger
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN, Phase, ScriptedExpert, tcp_at
 from tasks.geometry import look_down, nearest_heading, yaw_of
@@ -75,7 +75,7 @@ class PnPBoxEnv(SIDTaskEnv):
             # box and ends 17 cm behind it, so the box's centre must stay within x ∈ [−0.25, 0.06]
             # (0.37-0.68 m from the base); the y range is widened to 56 cm instead. Yaw ±45°.
             "box": Region(nominal=(-0.08, 0.13), nominal_yaw=0.0, workspace=(-0.25, 0.06, -0.28, 0.28),
-                          ws_yaw_half=np.deg2rad(45.0)),
+                          ws_yaw_half=np.deg2rad(45.0), reach_limit=BOX_REACH_LIMIT),
             "object": Region(nominal=(-0.12, -0.12), workspace=(-0.30, 0.10, -0.25, 0.25)),
         },
         default_separation=0.20,

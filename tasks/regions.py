@@ -37,6 +37,8 @@ class Region:
     id_yaw_half: float = np.deg2rad(10.0)
     workspace: tuple[float, float, float, float] = (-0.30, 0.10, -0.25, 0.25)  # xmin xmax ymin ymax
     ws_yaw_half: float = np.deg2rad(60.0)
+    # why the workspace is smaller than 40 × 50 cm or ±60° (a reach limit measured with the expert), or ""
+    reach_limit: str = ""
 
     def __post_init__(self):
         xmin, xmax, ymin, ymax = self.workspace

@@ -7,8 +7,8 @@ from tasks.regions import LOOK_ROT_MAX, LOOK_SHIFT_MAX, OOD_POS_MARGIN, OOD_YAW_
 
 @pytest.mark.parametrize("task", sorted(tasks.TASKS))
 def test_regions_are_honest(task):
-    """ID ≤ 10 × 10 cm, ±10°; workspace ≥ 40 × 50 cm (the box's reach-limited 31 × 56 cm is the
-    documented exception), yaw ≥ ±45°."""
+    """ID ≤ 10 × 10 cm, ±10°; workspace ≥ 40 × 50 cm and ±60°, unless a measured reach limit is
+    declared (then still ≥ 30 × 50 cm and ±45°)."""
     spec = tasks.get_task(task).env_cls.placement_spec
     for key, r in spec.regions.items():
         assert r.id_half[0] <= 0.05 + 1e-9 and r.id_half[1] <= 0.05 + 1e-9
@@ -16,8 +16,8 @@ def test_regions_are_honest(task):
         xmin, xmax, ymin, ymax = r.workspace
         dims = sorted([xmax - xmin, ymax - ymin])
         assert dims[1] >= 0.50 - 1e-9, (key, dims)
-        assert dims[0] >= 0.40 - 1e-9 or key == "box", (key, dims)
-        assert r.ws_yaw_half >= np.deg2rad(45) - 1e-9
+        assert dims[0] >= (0.30 if r.reach_limit else 0.40) - 1e-9, (key, dims)
+        assert r.ws_yaw_half >= np.deg2rad(45 if r.reach_limit else 60) - 1e-9, key
 
 
 @pytest.mark.parametrize("task", sorted(tasks.TASKS))
