@@ -96,12 +96,12 @@ class SIDTaskEnv(BaseEnv):
 
     @property
     def _default_sensor_configs(self):
-        pose = sapien_utils.look_at(eye=[0.30, 0.42, 0.48], target=[-0.08, 0.0, 0.04])
+        pose = sapien_utils.look_at(eye=[-0.50, 0.50, 0.55], target=[-0.05, 0.0, 0.05])
         return [CameraConfig(GLOBAL_CAMERA_UID, pose, 128, 128, np.deg2rad(70), 0.01, 4.0)]
 
     @property
     def _default_human_render_camera_configs(self):
-        pose = sapien_utils.look_at(eye=[0.30, 0.42, 0.48], target=[-0.08, 0.0, 0.04])
+        pose = sapien_utils.look_at(eye=[-0.50, 0.50, 0.55], target=[-0.05, 0.0, 0.05])
         return CameraConfig("render_camera", pose, 384, 384, np.deg2rad(70), 0.01, 4.0)
 
     def _load_agent(self, options: dict):
