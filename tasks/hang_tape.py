@@ -93,7 +93,7 @@ def build_hook(builder, shapes, spec: HookSpec) -> None:
                 density=800)
 
 
-@register_env("SID-HangTape-v0", max_episode_steps=600)
+@register_env("SID-HangTape-v0", max_episode_steps=400)
 class HangTapeEnv(SIDTaskEnv):
     """
     **Task Description:**
@@ -131,7 +131,8 @@ class HangTapeEnv(SIDTaskEnv):
             # (x ∈ [−0.25, 0.15]: nearer, forward headings fold the arm to joint 4's limit) and
             # 5 cm left (far right with a leftward heading is out of reach).
             "hook": Region(nominal=(-0.05, 0.12), nominal_yaw=np.deg2rad(45.0), workspace=(-0.25, 0.15, -0.20, 0.30),
-                           ws_yaw_half=np.deg2rad(45.0)),
+                           ws_yaw_half=np.deg2rad(45.0),
+                           reach_limit="hand at the peg pitched 60 deg: headings outside [0, 90] deg hit joints 4/6 (see comment)"),
         },
         default_separation=0.26,  # origins; the hook's post is 12 cm from its origin
     )
@@ -140,7 +141,7 @@ class HangTapeEnv(SIDTaskEnv):
         DisturbanceCase("displace_tape", Trigger("approach", "tape", 0.12), "tape", distance=(0.05, 0.15)),
         DisturbanceCase("move_hook", Trigger("lifted", "tape", 0.03), "hook", distance=(0.05, 0.15)),
     )
-    max_steps = 600
+    max_steps = 400  # ≈ 2.5 × the expert's median episode (≈ 160 steps, id + ood)
 
     still_lin = 0.03  # m/s
     still_ang = 0.5  # rad/s
@@ -218,8 +219,11 @@ OFF_IN = 0.015
 SEAT_GAP = 0.002  # the hole's top 2 mm above the peg when the fingers open
 PRE_GAP = 0.03  # the ring's face this far beyond the tip before it slides on
 HANG_BACK = 0.022  # the ring's centre this far from the tip (toward the post) when released
-VIA_Z = 0.40  # TCP height on the way to the hook (the hand's lower edge clears the post)
+VIA_Z = 0.40  # TCP height on the way to the hook over its post (the hand's lower edge clears the post)
+HOOK_PATH_CLEAR = 0.10  # the turned hand and tape reach this far below the TCP
 LIFT = 0.12
+HOOK_CLEAR = 0.15  # m: a top-down hand passing nearer the hook's post or peg (xy) goes over it ...
+SAFE_ABOVE = 0.06  # ... this much above the post's top (finger tips and the tape's bottom 4 cm clear)
 MARGIN = 0.25  # rad: a planned path keeps every joint this far off its limits (the real path differs a little)
 RETRACT = 0.08
 # Where the hand holds the ring at the hook: the hole's centre at ``roll`` from straight above the
@@ -262,6 +266,40 @@ def grasp_tcp(T_tape: np.ndarray, T_hook: np.ndarray, hs: HookSpec, ts: TapeSpec
     return tcp_at(np.array([xy[0], xy[1], c[2] + GRASP_Z + dz]), R)
 
 
+def near_hook(a, b, T_hook: np.ndarray, hs: HookSpec, clearance: float, radius: float = HOOK_CLEAR,
+              peg_part: float = 1.0) -> bool:
+    """Does the straight TCP path a → b (world xyz) pass within ``radius`` (xy) of the hook's post
+    or peg (its first ``peg_part`` from the post) less than ``clearance`` above it?"""
+    a, b = np.asarray(a, dtype=np.float64)[:3], np.asarray(b, dtype=np.float64)[:3]
+    ab = b[:2] - a[:2]
+    for t in np.linspace(0.0, peg_part * hs.peg_len, 5):
+        q = hs.axis_point(t)
+        top = hs.post_top if t == 0.0 else q[2] + hs.peg_r
+        p = (T_hook @ np.array([q[0], q[1], 0.0, 1.0]))[:2]
+        k = float(np.clip((p - a[:2]) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+        if np.linalg.norm(a[:2] + k * ab - p) < radius and a[2] + k * (b[2] - a[2]) < top + clearance:
+            return True
+    return False
+
+
+def grasp_waypoints(T_tape, T_hook, hs: HookSpec, ts: TapeSpec, hold, look: np.ndarray) -> list[np.ndarray]:
+    """Top-down TCP poses of the grasp: over the tape (above the hook's top when the way from
+    the look pose passes the hook), above the grasp, the grasp, the lift (as high, when the way back
+    passes the hook)."""
+    G = grasp_tcp(T_tape, T_hook, hs, ts, hold)
+    high = hs.post_top + SAFE_ABOVE
+    up = G.copy()
+    up[2, 3] += 0.10
+    over = up.copy()
+    if near_hook(look[:3, 3], up[:3, 3], T_hook, hs, SAFE_ABOVE):
+        over[2, 3] = high
+    lift = G.copy()
+    lift[2, 3] += LIFT
+    if near_hook(lift[:3, 3], look[:3, 3], T_hook, hs, SAFE_ABOVE):
+        lift[2, 3] = max(lift[2, 3], high)
+    return [over, up, G, lift]
+
+
 def nominal_in_hand(ts: TapeSpec, hold) -> np.ndarray:
     """The tape's pose in the TCP frame right after the planned grasp."""
     T = np.eye(4)
@@ -282,6 +320,19 @@ def ring_tcp(T_hook: np.ndarray, hs: HookSpec, ts: TapeSpec, hold, T_rt: np.ndar
     R = R_h @ Q.as_matrix()
     root, d, _ = peg_frame(T_hook, hs)
     return tcp_at(root + s_ax * d - off * n2 + np.array([0, 0, dz]) - R @ c_t, R)
+
+
+def hook_via(T_pre: np.ndarray, look: np.ndarray, T_hook: np.ndarray, hs: HookSpec) -> np.ndarray:
+    """Where the carried tape heads first: straight to the pre-insertion pose, unless that way
+    passes low over the hook (the look pose on the post's side): then to the lowest point above
+    it (≤ VIA_Z) from which the way is clear, and down."""
+    T = T_pre.copy()
+    for z in np.arange(T_pre[2, 3], VIA_Z, 0.02):
+        T[2, 3] = z
+        if not near_hook(look[:3, 3], T[:3, 3], T_hook, hs, HOOK_PATH_CLEAR, peg_part=0.5):
+            return T
+    T[2, 3] = max(T_pre[2, 3], VIA_Z)
+    return T
 
 
 class Planner:
@@ -332,8 +383,7 @@ class Planner:
     def hook_poses(self, T_hook, hold, T_rt):
         ts, hs = self.env.tape_spec, self.env.hook_spec
         pre = ring_tcp(T_hook, hs, ts, hold, T_rt, s_pre(ts, hs), OFF_IN)
-        via = pre.copy()
-        via[2, 3] = max(via[2, 3], VIA_Z)
+        via = hook_via(pre, self.env.look_pose(), T_hook, hs)
         hang = ring_tcp(T_hook, hs, ts, hold, T_rt, s_hang(hs), off_seat(ts, hs))
         retract = hang.copy()
         retract[:3, 3] += -RETRACT * hang[:3, 2] + np.array([0, 0, 0.02])
@@ -385,13 +435,9 @@ class Planner:
         for hold in holds:
             cost, margin = 0.0, np.inf
             if q_hook is None:  # the grasp is still to come
-                G = grasp_tcp(T_tape, T_hook, hs, ts, hold)
-                up = G.copy()
-                up[2, 3] += 0.10
-                lift = G.copy()
-                lift[2, 3] += LIFT
-                cost += self.clutter_cost(G, T_hook)
-                f, margin, _ = self.path_failures(self.q_look, [look, up, G, lift])
+                ways = grasp_waypoints(T_tape, T_hook, hs, ts, hold, look)
+                cost += self.clutter_cost(ways[2], T_hook)
+                f, margin, _ = self.path_failures(self.q_look, [look] + ways)
                 cost += f
             rt = T_rt if T_rt is not None else nominal_in_hand(ts, hold)
             f, m, _ = self.path_failures(self.q_look if q_hook is None else q_hook,
@@ -434,7 +480,7 @@ def make_expert(env, replan: bool = True) -> ScriptedExpert:
         name = ex.phase.name
         moved = "plan_at" not in m or np.linalg.norm(T_tape[:2, 3] - m["plan_at"][0]) > 0.02 \
             or np.linalg.norm(T_hook[:2, 3] - m["plan_at"][1]) > 0.02
-        if moved and name in ("pregrasp", "descend"):
+        if moved and name in ("over_tape", "pregrasp", "descend"):
             m["hold"] = m["planner"].plan(T_tape, T_hook)
             m["plan_at"] = (T_tape[:2, 3].copy(), T_hook[:2, 3].copy())
         elif name in ("return_0", "carry") and np.linalg.norm(T_hook[:2, 3] - m["plan_at"][1]) > 0.02:
@@ -448,12 +494,18 @@ def make_expert(env, replan: bool = True) -> ScriptedExpert:
     def grasp_pose(ex, dz: float) -> np.ndarray:
         return grasp_tcp(ex.pose("tape"), ex.pose("hook"), hs, ts, hold(ex), dz)
 
+    def over_tape(ex) -> np.ndarray:
+        return grasp_waypoints(ex.pose("tape"), ex.pose("hook"), hs, ts, hold(ex), ex.env.look_pose())[0]
+
     def lifted(ex):
         T = ex.memory.get("grasp_tcp")
         if T is None:
             T = ex.env.tcp_pose()
             ex.memory["grasp_tcp"] = T
-        return tcp_at(T[:3, 3] + np.array([0, 0, LIFT]), T[:3, :3])
+        z = T[2, 3] + LIFT
+        if near_hook(T[:3, 3] + [0, 0, LIFT], ex.env.look_pose()[:3, 3], ex.pose("hook"), hs, SAFE_ABOVE):
+            z = max(z, hs.post_top + SAFE_ABOVE)
+        return tcp_at(np.array([T[0, 3], T[1, 3], z]), T[:3, :3])
 
     def ring_at(ex, s_ax: float, off: float, freeze: str | None = None) -> np.ndarray:
         if freeze is not None:
@@ -463,9 +515,7 @@ def make_expert(env, replan: bool = True) -> ScriptedExpert:
         return ring_tcp(ex.pose("hook"), hs, ts, hold(ex), T_rt, s_ax, off)
 
     def via(ex):
-        T = ring_at(ex, s_pre(ts, hs), OFF_IN)
-        T[2, 3] = max(T[2, 3], VIA_Z)
-        return T
+        return hook_via(ring_at(ex, s_pre(ts, hs), OFF_IN), ex.env.look_pose(), ex.pose("hook"), hs)
 
     def retract(ex):
         T = ex.memory.get("release_tcp")
@@ -479,6 +529,7 @@ def make_expert(env, replan: bool = True) -> ScriptedExpert:
 
     sh, sp, so = s_hang(hs), s_pre(ts, hs), off_seat(ts, hs)
     phases = [
+        Phase("over_tape", 0, "approach", over_tape, GRIPPER_PRE, tol=0.015),
         Phase("pregrasp", 0, "approach", lambda ex: grasp_pose(ex, 0.10), GRIPPER_PRE, tol=0.008),
         Phase("descend", 0, "approach", lambda ex: grasp_pose(ex, 0.0), GRIPPER_PRE, speed=0.008, tol=0.004,
               fallback="pregrasp", abort_dist=0.02),
