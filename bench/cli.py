@@ -1,7 +1,11 @@
 """``bench``: the command line of the benchmark.
 
     bench list tasks|settings|methods
-    bench run --task pnp_box --setting dynamic --method expert --trials 20 --seed 0 [--json] [--video DIR]
+    bench run --task pnp_box --setting dynamic [--method M ...] [--trials N] [--seed S] [--profile smoke|quick|paper]
+              [--workers W] [--stream id|workspace|ood] [--json] [--video DIR] [--results DIR]
+    bench tables [--seed 1000]
+    bench plan --profile paper [--table I|II|III]
+    bench protocol [--task T]
     bench perf [--task T]
 
 Bad input (unknown task, setting, method or stream; a missing renderer) prints one line and exits 2.
@@ -33,7 +37,6 @@ def _quiet_maniskill() -> None:
 
 def cmd_list(args) -> int:
     import tasks
-    from bench.methods import BUILTIN_METHODS
     from tasks.settings import SETTINGS
 
     if args.what == "tasks":
@@ -45,84 +48,128 @@ def cmd_list(args) -> int:
         for s in SETTINGS.values():
             print(f"{s.name:8s} streams={','.join('@' + k for k in s.streams):18s} {s.description}")
     else:
-        for m in BUILTIN_METHODS.values():
-            print(f"{m.name:24s} {'[privileged] ' if m.privileged else ''}{m.description}")
+        from bench.registry import load_method, registered
+
+        for name, entry in registered().items():
+            try:
+                m = load_method(name)
+                what = f"{'[privileged] ' if m.privileged else ''}{m.description}"
+                demos = f"demos {m.demos.n}@{m.demos.placement}" if m.demos else "no demos"
+                print(f"{name:24s} {entry.source:12s} {demos:16s} streams {','.join('@' + x for x in m.eval_streams):18s} {what}")
+            except KeyError as e:
+                print(f"{name:24s} {entry.source:12s} (cannot load: {e.args[0]})")
     return 0
+
+
+def _load_methods(names: list[str]):
+    from bench.registry import load_method
+
+    methods = []
+    for n in names:
+        m = load_method(n)
+        if any(x.name == m.name for x in methods):
+            raise KeyError(f"method {m.name!r} given twice")
+        methods.append(m)
+    return methods
 
 
 def cmd_run(args) -> int:
     import tasks
-    from bench.episode import EpisodeContext, make_env, run_episode
-    from bench.methods import get_method
+    from bench.contract import get_profile
+    from bench.evaluator import EvaluationError, cell_records, default_methods, evaluate, results_dir
     from bench.renderer_check import RendererUnavailable, check_renderer
-    from bench.seeding import episode_seed
     from tasks.settings import get_setting
 
     try:
         tasks.get_task(args.task)
-        setting = get_setting(args.setting)
-        methods = [get_method(m) for m in (args.method or ["expert"])]
+        get_setting(args.setting)
+        profile = get_profile(args.profile)
+        methods = _load_methods(args.method or default_methods(args.setting))
     except KeyError as e:
         raise UsageError(str(e.args[0])) from None
-    if args.trials < 1:
+    trials = args.trials if args.trials is not None else profile.trials
+    if trials < 1:
         raise UsageError("--trials must be ≥ 1")
-    streams = [args.stream] if args.stream else list(setting.streams)
-    for st in streams:
-        if st not in setting.streams:
-            raise UsageError(f"setting {args.setting!r} has streams {', '.join('@' + k for k in setting.streams)}, not @{st}")
+    if args.workers < 1:
+        raise UsageError("--workers must be ≥ 1")
+    if args.stream:
+        streams = get_setting(args.setting).streams
+        if args.stream not in streams:
+            raise UsageError(f"setting {args.setting!r} has streams {', '.join('@' + k for k in streams)}, not @{args.stream}")
+        for m in methods:
+            m.eval_streams = (args.stream,)  # an explicit stream overrides the paper rule
     try:
         check_renderer()
     except RendererUnavailable as e:
         raise UsageError(str(e)) from None
+    from bench.evaluator import streams_for
+
+    try:
+        rule = "; ".join(f"{m.name} @{', @'.join(streams_for(m, args.setting))}" for m in methods)
+    except EvaluationError as e:
+        raise UsageError(str(e)) from None
+    if not args.json:
+        how = "--stream given" if args.stream else "paper rule, DESIGN.md §6: ID-trained methods @id, the others @workspace"
+        print(f"[{args.task} {args.setting}] streams ({how}): {rule}; {trials} trials, base seed {args.seed}, "
+              f"profile {profile.name}, {args.workers} worker(s)", file=sys.stderr)
+
+    counts: dict = {}  # cell → [episodes run now, successes among them]
+
+    def progress(cell, res):
+        c = counts.setdefault(id(cell), [0, 0])
+        c[0] += 1
+        c[1] += bool(res["success"])
+        if not args.json:
+            before = cell.trials - len(cell.jobs)
+            print(f"[{cell.method.name} {args.task} {args.setting}@{cell.stream}] {before + c[0]}/{cell.trials} episodes"
+                  + (f" ({before} recorded before)" if before else "") + f", success {c[1]}/{c[0]}",
+                  file=sys.stderr, flush=True)
+
+    results = results_dir(args.results)
+    t0 = time.time()
+    try:
+        run_dir, cells = evaluate(methods, args.task, args.setting, trials=trials, base_seed=args.seed, profile=profile,
+                                  results=results, workers=args.workers, max_steps=args.max_steps, video_dir=args.video,
+                                  command=" ".join(["bench", *sys.argv[1:]]), progress=progress)
+    except EvaluationError as e:
+        raise UsageError(str(e)) from None
     summaries = []
-    for method in methods:
-        for stream in streams:
-            env = make_env(args.task, args.setting, stream, render_mode="rgb_array" if args.video else None)
-            results = []
-            t0 = time.time()
-            for i in range(args.trials):
-                seed = episode_seed(args.task, args.setting, stream, i, args.seed)
-                ctx = EpisodeContext(args.task, args.setting, stream, i, seed, env)
-                video = os.path.join(args.video, f"{method.name}_{args.task}_{args.setting}@{stream}_{i:03d}.mp4") if args.video else None
-                r = run_episode(env, method.make_policy(args.task), ctx, max_steps=args.max_steps, video_path=video)
-                results.append(r)
-                if not args.json:
-                    ok = sum(x.success for x in results)
-                    print(f"\r[{method.name} {args.task} {args.setting}@{stream}] {i + 1}/{args.trials} "
-                          f"success {ok}/{i + 1}", end="" if i + 1 < args.trials else "\n", file=sys.stderr, flush=True)
-            env.close()
-            summaries.append(_summary(method.name, args, stream, results, time.time() - t0))
+    for c in cells:
+        recs = cell_records(run_dir / "episodes.jsonl", c, args.task, args.setting, trials, args.seed)
+        summaries.append(_summary(c.method.name, args, c.stream, recs, time.time() - t0, trials - len(c.jobs)))
     if args.json:
         print(json.dumps(summaries[0] if len(summaries) == 1 else summaries))
     else:
         for s in summaries:
             _print_summary(s)
+        print(f"records: {run_dir / 'episodes.jsonl'}", file=sys.stderr)
     return 0
 
 
-def _summary(method: str, args, stream: str, results, wall: float) -> dict:
-    n = len(results)
-    k = len(results[0].stage_success)
+def _summary(method: str, args, stream: str, recs: list[dict], wall: float, resumed: int) -> dict:
+    n = len(recs)
+    k = recs[0]["n_stages"] if recs else 0
     fails: dict[str, int] = {}
-    for r in results:
-        if r.failure_reason:
-            reason = r.failure_reason.split(":")[0]
+    for r in recs:
+        if r["failure_reason"]:
+            reason = r["failure_reason"].split(":")[0]
             fails[reason] = fails.get(reason, 0) + 1
-    fired = [r.disturbance["fired"] for r in results if r.disturbance]
+    fired = [r["disturbance"]["fired"] for r in recs if r["disturbance"]]
+    steps = sorted(r["steps"] for r in recs)
     return {
         "method": method, "task": args.task, "setting": args.setting, "stream": stream, "base_seed": args.seed,
-        "trials": n, "success_rate": sum(r.success for r in results) / n,
-        "successes": sum(r.success for r in results),
-        "stage_success": [sum(r.stage_success[j] for r in results) / n for j in range(k)],
-        "average_length": sum(r.average_length for r in results) / n,
-        "mean_steps": sum(r.steps for r in results) / n,
-        "median_steps": sorted(r.steps for r in results)[n // 2],
-        "ik_failures": sum(r.ik_failures for r in results),
+        "trials": n, "resumed": resumed, "success_rate": sum(r["success"] for r in recs) / max(n, 1),
+        "successes": sum(r["success"] for r in recs),
+        "stage_success": [sum(r["stage_success"][j] for r in recs) / n for j in range(k)],
+        "average_length": sum(r["average_length"] for r in recs) / max(n, 1),
+        "mean_steps": sum(steps) / max(n, 1),
+        "median_steps": steps[n // 2] if steps else None,
+        "ik_failures": sum(r["ik_failures"] for r in recs),
         "failures": fails,
         "disturbance_fired": (sum(fired) / len(fired)) if fired else None,
         "wall_s": round(wall, 1),
-        "episodes": [{"index": r.index, "seed": r.seed, "success": r.success, "average_length": r.average_length,
-                      "steps": r.steps, "failure": r.failure_reason} for r in results],
+        "episodes": [{"index": r["trial"], "seed": r["seed"], "success": r["success"], "average_length": r["average_length"],
+                      "steps": r["steps"], "failure": r["failure_reason"]} for r in recs],
     }
 
 
@@ -170,6 +217,35 @@ def cmd_protocol(args) -> int:
     return 0
 
 
+def cmd_tables(args) -> int:
+    from bench.evaluator import git_revision, results_dir
+    from bench.tables import write_tables
+
+    results = results_dir(args.results)
+    if not (results / "runs").is_dir():
+        raise UsageError(f"no records under {results}/runs (run `bench run` first, or pass --results DIR)")
+    out = write_tables(results, args.seed, revision=git_revision())
+    for p in out["problems"]:
+        print(f"bench: warning: {p}", file=sys.stderr)
+    print(f"{out['records']} records, {out['cells']} cells at base seed {args.seed} (records at seeds {out['seeds']}); "
+          f"wrote {len(out['written'])} files under {results}/tables and {results}/figures")
+    return 0
+
+
+def cmd_plan(args) -> int:
+    from bench.contract import get_profile
+    from bench.evaluator import results_dir
+    from bench.plan import plan, print_plan, resolve_tables
+
+    try:
+        profile = get_profile(args.profile)
+        tables = resolve_tables(args.table)
+    except KeyError as e:
+        raise UsageError(str(e.args[0])) from None
+    print_plan(plan(tables, profile, args.seed, results_dir(args.results), args.trials), profile, args.json)
+    return 0
+
+
 def cmd_perf(args) -> int:
     from bench.perf import main as perf_main
 
@@ -191,10 +267,15 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("run", help="run episodes of methods on a task and setting")
     pr.add_argument("--task", required=True)
     pr.add_argument("--setting", required=True)
-    pr.add_argument("--method", action="append", help="method name (repeatable); default: expert")
-    pr.add_argument("--stream", help="episode stream (id | workspace | ood); default: every stream of the setting")
-    pr.add_argument("--trials", type=int, default=5)
-    pr.add_argument("--seed", type=int, default=0, help="base seed (tune on 0; tables use 1000)")
+    pr.add_argument("--method", action="append",
+                    help="registered name, module:Class or path/to/file.py:Class (repeatable); "
+                         "default: the expert and every registered method of the setting's paper table")
+    pr.add_argument("--stream", help="episode stream (id | workspace | ood); default: the paper rule per method")
+    pr.add_argument("--trials", type=int, default=None, help="episodes per cell; default: the profile's (smoke 2, quick 10, paper 50)")
+    pr.add_argument("--seed", type=int, default=0, help="base seed (tune on 0; published tables use 1000)")
+    pr.add_argument("--profile", default="quick", help="smoke | quick | paper (trials and training budgets)")
+    pr.add_argument("--workers", type=int, default=1, help="episodes run in this many processes (same records as 1)")
+    pr.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")
     pr.add_argument("--max-steps", type=int, default=None)
     pr.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     pr.add_argument("--video", metavar="DIR", help="write an mp4 per episode (global camera view)")
@@ -205,6 +286,18 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("--seed", type=int, default=0)
     pc.add_argument("--json", action="store_true")
     pc.set_defaults(func=cmd_protocol)
+    pt = sub.add_parser("tables", help="regenerate the paper's tables from the records")
+    pt.add_argument("--seed", type=int, default=1000, help="base seed of the records to tabulate (published: 1000)")
+    pt.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")
+    pt.set_defaults(func=cmd_tables)
+    pn = sub.add_parser("plan", help="cells a paper table needs and the projected hours")
+    pn.add_argument("--profile", default="paper")
+    pn.add_argument("--table", action="append", help="I | II | III (repeatable); default: all")
+    pn.add_argument("--trials", type=int, default=None)
+    pn.add_argument("--seed", type=int, default=1000)
+    pn.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")
+    pn.add_argument("--json", action="store_true")
+    pn.set_defaults(func=cmd_plan)
     pp = sub.add_parser("perf", help="performance probe: physics steps/s, capture ms, expert episode time")
     pp.add_argument("--task", action="append", help="task(s) for the expert-episode timing; default: all")
     pp.add_argument("--json", action="store_true")

@@ -21,25 +21,13 @@ import numpy as np
 import torch
 
 import tasks
+from bench.contract import EpisodeContext
 from tasks.disturbances import DisturbanceWrapper
 from tasks.settings import get_setting
 
+__all__ = ["EpisodeContext", "EpisodeResult", "make_env", "run_episode"]
+
 DROP_Z = -0.10  # an object key below this height has left the table
-
-
-@dataclass
-class EpisodeContext:
-    task: str
-    setting: str
-    stream: str
-    index: int
-    seed: int
-    env: gym.Env  # the (wrapped) env; privileged methods (the expert) may read sim state through it
-    rng: np.random.Generator = None  # the only randomness a policy may use, seeded from `seed`
-
-    def __post_init__(self):
-        if self.rng is None:
-            self.rng = np.random.default_rng(self.seed)
 
 
 @dataclass
@@ -59,6 +47,7 @@ class EpisodeResult:
     disturbance: dict | None = None
     stage_steps: list[int | None] = field(default_factory=list)  # step at which each stage first succeeded
     placement: dict | None = None
+    policy_stats: dict | None = None  # the policy's own episode_stats(), if it has them
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -79,11 +68,14 @@ def make_env(task: str, setting: str, stream: str | None = None, render_mode: st
 
 
 def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None = None,
-                video_path: str | Path | None = None) -> EpisodeResult:
+                video_path: str | Path | None = None, observe=None) -> EpisodeResult:
+    """``observe(env, obs) -> obs`` turns the env's observation into what the policy reads
+    (bench.observations); it runs only when the policy is asked for an action."""
     u = env.unwrapped
     max_steps = int(max_steps or u.max_steps)
     t0 = time.time()
-    obs, info = env.reset(seed=ctx.seed, options={"episode_index": ctx.index})
+    raw, info = env.reset(seed=ctx.seed, options={"episode_index": ctx.index})
+    torch.manual_seed(ctx.seed)  # policies sampling with torch's global generator stay reproducible
     n_stages = len(u.stages)
     progress, stage_steps = 0, [None] * n_stages
     frames = [] if video_path else None
@@ -100,7 +92,7 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
                 failure = "terminated"
                 break
             try:
-                out = policy.act(obs)
+                out = policy.act(observe(env, raw) if observe else raw)
             except Exception as e:  # noqa: BLE001
                 failure = _policy_error(e)
                 break
@@ -110,7 +102,7 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
                 break
             action = np.asarray(action, dtype=np.float32)
             queue = list(action) if action.ndim == 2 else [action]
-        obs, _, _, _, info = env.step(queue.pop(0))
+        raw, _, _, _, info = env.step(queue.pop(0))
         steps += 1
         if frames is not None:
             frame = env.render()
@@ -133,12 +125,19 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
     if frames:
         _write_video(video_path, frames)
     dist = info.get("disturbance") if isinstance(info, dict) else None
+    stats = None
+    if hasattr(policy, "episode_stats"):
+        try:
+            stats = dict(policy.episode_stats())
+        except Exception as e:  # noqa: BLE001
+            stats = {"error": _policy_error(e)}
     return EpisodeResult(
         task=ctx.task, setting=ctx.setting, stream=ctx.stream, index=ctx.index, seed=ctx.seed,
         success=success, stage_success=[s is not None for s in stage_steps], average_length=progress,
         steps=steps, wall_s=round(time.time() - t0, 3), failure_reason=None if success else failure,
         ik_failures=int(u.agent.ik_failures), disturbance=dist, stage_steps=stage_steps,
         placement={k: [round(float(x), 4) for x in v] for k, v in u.placement.objects.items()},
+        policy_stats=stats,
     )
 
 

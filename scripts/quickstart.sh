@@ -7,3 +7,4 @@ bash scripts/setup.sh
 for task in $(.venv/bin/bench list tasks | awk '{print $1}'); do
   .venv/bin/bench run --task "$task" --setting dynamic --method expert --trials "${TRIALS:-3}"
 done
+.venv/bin/bench tables --seed 0

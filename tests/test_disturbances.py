@@ -1,7 +1,7 @@
 import numpy as np
 
+from baselines.expert import ExpertPolicy
 from bench.episode import make_env
-from bench.methods import ExpertPolicy
 from bench.seeding import episode_seed
 
 

@@ -1,5 +1,5 @@
+from baselines.expert import ExpertPolicy
 from bench.episode import EpisodeContext, make_env, run_episode
-from bench.methods import ExpertPolicy
 from bench.seeding import episode_seed
 
 

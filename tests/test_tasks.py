@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import tasks
+from baselines.expert import ExpertPolicy
 from bench.episode import EpisodeContext, make_env, run_episode
-from bench.methods import ExpertPolicy
 from bench.seeding import episode_seed
 from tasks.base import SYMMETRIES
 from tasks.perception import segment_counts

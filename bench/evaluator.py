@@ -1,0 +1,309 @@
+"""The evaluator: runs methods on (task, setting) cells through the one episode loop and writes a
+record per finished episode (DESIGN.md §9–§10).
+
+- Streams follow the paper's rule (DESIGN.md §6): a method runs the streams of the setting it
+  declares in ``eval_streams``; episode i of a stream has the same seed, hence the same initial
+  state and disturbance, for every method.
+- Records go to ``<results>/runs/<task>_<setting>_seed<S>_<profile>/episodes.jsonl``; a rerun skips
+  the keys already there (resume). A run manifest per invocation sits beside it in ``manifests/``.
+- ``workers > 1`` runs episodes in that many processes; every episode depends only on its seed
+  (the env rebuilds its scene at each reset; the policy is seeded from the episode seed), so the
+  records equal those of ``workers = 1``.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import multiprocessing as mp
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from bench.contract import EpisodeContext, Profile, config_hash, method_hash
+from bench.records import KEY_FIELDS, RecordWriter, done_keys, read_records, record_key
+from bench.seeding import episode_seed
+
+REPO = Path(__file__).resolve().parents[1]
+NO_DEMOS = "none"
+
+
+class EvaluationError(Exception):
+    """A run cannot start (bad method, missing demos); the message is one line for the user."""
+
+
+def results_dir(arg: str | None = None) -> Path:
+    return Path(arg or os.environ.get("SID_BENCH_RESULTS") or "results")
+
+
+def default_methods(setting: str) -> list[str]:
+    """What `bench run` runs without --method: the expert and every registered method of the
+    setting's paper table."""
+    from bench.paper import TABLE_FOR_SETTING
+    from bench.registry import registered
+
+    reg = registered()
+    return ["expert", *[m for m in TABLE_FOR_SETTING[setting].numbers if m in reg]]
+
+
+def streams_for(method, setting: str) -> list[str]:
+    """The streams of ``setting`` that ``method`` is evaluated on (DESIGN.md §6)."""
+    from tasks.settings import get_setting
+
+    streams = list(get_setting(setting).streams)
+    if len(streams) == 1:
+        return streams
+    mine = [s for s in streams if s in method.eval_streams]
+    if not mine:
+        raise EvaluationError(f"method {method.name!r} declares eval_streams {tuple(method.eval_streams)}, "
+                              f"none of {setting!r}'s streams {streams}")
+    return mine
+
+
+def env_config(task: str, setting: str, stream: str, max_steps: int | None = None) -> dict:
+    """Everything that defines the episodes of a (task, setting, stream): hashed into every record key."""
+    import tasks
+    from tasks.settings import get_setting
+
+    info = tasks.get_task(task)
+    cls = info.env_cls
+    s = get_setting(setting)
+    return {
+        "env_id": info.env_id, "task": task, "setting": setting, "stream": stream, "placement": s.streams[stream],
+        "clutter": s.clutter, "disturbances": [repr(c) for c in cls.disturbance_cases] if s.disturbances else [],
+        "max_steps": int(max_steps or cls.max_steps), "placement_spec": repr(cls.placement_spec),
+        "look_tcp": list(cls.look_tcp), "stages": [[st.object_key, st.task_key] for st in cls.stages],
+    }
+
+
+def env_hash(task: str, setting: str, stream: str, max_steps: int | None = None) -> str:
+    return config_hash(env_config(task, setting, stream, max_steps))
+
+
+@lru_cache(maxsize=1)
+def versions() -> dict:
+    out = {"python": platform.python_version()}
+    for pkg in ("sid-bench", "torch", "mani-skill", "sapien", "numpy", "gymnasium"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+@lru_cache(maxsize=1)
+def git_revision() -> str:
+    """Short revision of the checkout the code runs from, ``+dirty`` when its code differs from it."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, timeout=10)
+        if rev.returncode != 0:
+            return "unknown"
+        st = subprocess.run(["git", "status", "--porcelain", "--", "tasks", "bench", "sid", "baselines"], cwd=REPO,
+                            capture_output=True, text=True, timeout=10)
+        dirty = any(line[:2] != "??" for line in st.stdout.splitlines())
+        return rev.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+# ---------------------------------------------------------------------------------------------- jobs
+@dataclass(frozen=True)
+class Job:
+    """One episode to run: everything a worker process needs to reproduce it."""
+
+    spec: str  # how to load the method (registered name or module:Class / /abs/file.py:Class)
+    task: str
+    setting: str
+    stream: str
+    index: int
+    seed: int
+    profile: Profile
+    demo_set: str = NO_DEMOS
+    max_steps: int | None = None
+    video_dir: str | None = None
+
+
+_WORKER: dict = {}  # per process: the loaded method, trained policies, and the one open env
+
+
+def _policy_for(job: Job):
+    from bench.registry import load_method
+
+    key = (job.spec, job.task, job.profile.name, job.demo_set)
+    if key not in _WORKER.setdefault("policies", {}):
+        method = load_method(job.spec)
+        t0 = time.time()
+        policy = method.train(None, job.task, job.profile)
+        _WORKER["policies"][key] = (method, policy, time.time() - t0)
+    return _WORKER["policies"][key]
+
+
+def _env_for(job: Job):
+    from bench.episode import make_env
+
+    key = (job.task, job.setting, job.stream, job.video_dir is not None)
+    if _WORKER.get("env_key") != key:
+        if _WORKER.get("env") is not None:
+            _WORKER["env"].close()
+        _WORKER["env"] = make_env(job.task, job.setting, job.stream, render_mode="rgb_array" if job.video_dir else None)
+        _WORKER["env_key"] = key
+    return _WORKER["env"]
+
+
+def run_job(job: Job) -> tuple[Job, dict]:
+    """Run one episode; returns the job and its result as a dict (also in worker processes)."""
+    import torch
+
+    from bench.episode import run_episode
+    from bench.observations import make_observer
+
+    method, policy, _ = _policy_for(job)
+    env = _env_for(job)
+    ctx = EpisodeContext(job.task, job.setting, job.stream, job.index, job.seed, env)
+    video = None
+    if job.video_dir:
+        video = os.path.join(job.video_dir, f"{method.name}_{job.task}_{job.setting}@{job.stream}_{job.index:03d}.mp4")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the same float reductions in every process (W = 1 equals W = 2)
+    try:
+        observe = None if tuple(method.observations) in ((), ("state",)) else make_observer(method.observations)
+        r = run_episode(env, policy, ctx, max_steps=job.max_steps, video_path=video, observe=observe)
+    finally:
+        torch.set_num_threads(threads)
+    return job, r.to_dict()
+
+
+def _close_worker() -> None:
+    if _WORKER.get("env") is not None:
+        _WORKER["env"].close()
+    _WORKER.clear()
+
+
+# ---------------------------------------------------------------------------------------------- runs
+@dataclass
+class CellRun:
+    method: object
+    stream: str
+    method_hash: str
+    env_hash: str
+    demo_set: str
+    jobs: list[Job] = field(default_factory=list)  # the episodes not yet recorded
+    trials: int = 0
+
+
+def run_dir_for(results: Path, task: str, setting: str, base_seed: int, profile: Profile) -> Path:
+    return results / "runs" / f"{task}_{setting}_seed{base_seed}_{profile.name}"
+
+
+def make_record(res: dict, job: Job, cell: CellRun, base_seed: int, invocation: str) -> dict:
+    m = cell.method
+    rec = {
+        "method": m.name, "task": job.task, "setting": job.setting, "stream": job.stream, "trial": job.index,
+        "seed": job.seed, "method_hash": cell.method_hash, "env_hash": cell.env_hash, "demo_set": cell.demo_set,
+        "base_seed": base_seed, "profile": job.profile.name, "perception": m.perception, "privileged": bool(m.privileged),
+        "success": res["success"], "stage_success": res["stage_success"], "n_stages": len(res["stage_success"]),
+        "average_length": res["average_length"], "steps": res["steps"], "stage_steps": res["stage_steps"],
+        "wall_s": res["wall_s"], "failure_reason": res["failure_reason"], "ik_failures": res["ik_failures"],
+        "disturbance": res["disturbance"], "placement": res["placement"], "policy_stats": res["policy_stats"],
+        "method_config": m.config(), "versions": versions(), "git_rev": git_revision(), "invocation": invocation,
+        "finished_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    }
+    assert all(k in rec for k in KEY_FIELDS)
+    return rec
+
+
+def plan_cells(methods, task: str, setting: str, trials: int, base_seed: int, profile: Profile,
+               done: set[tuple], max_steps: int | None = None, video_dir: str | None = None) -> list[CellRun]:
+    cells = []
+    for m in methods:
+        if m.demos is not None and m.demos.n > 0:
+            raise EvaluationError(f"method {m.name!r} needs {m.demos.n} {m.demos.placement} demos; demo recording "
+                                  "(`bench demos`, issue 3) is not built yet")
+        for stream in streams_for(m, setting):
+            cell = CellRun(m, stream, method_hash(m), env_hash(task, setting, stream, max_steps), NO_DEMOS, trials=trials)
+            for i in range(trials):
+                seed = episode_seed(task, setting, stream, i, base_seed)
+                key = (m.name, task, setting, stream, i, seed, cell.method_hash, cell.env_hash, cell.demo_set)
+                if key not in done:
+                    cell.jobs.append(Job(m.spec, task, setting, stream, i, seed, profile, cell.demo_set, max_steps, video_dir))
+            cells.append(cell)
+    return cells
+
+
+def _write_json_atomic(path: Path, obj) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1, default=str))
+    tmp.replace(path)
+
+
+def evaluate(methods, task: str, setting: str, *, trials: int, base_seed: int, profile: Profile, results: Path,
+             workers: int = 1, max_steps: int | None = None, video_dir: str | None = None, command: str = "",
+             progress=None) -> tuple[Path, list[CellRun]]:
+    """Run every method's cells; returns the run directory and the cells. Records are appended as
+    episodes finish; what is already recorded is skipped."""
+    run_dir = run_dir_for(results, task, setting, base_seed, profile)
+    path = run_dir / "episodes.jsonl"
+    existing = read_records(path)
+    for p in existing.problems:
+        print(f"bench: warning: {p}", file=sys.stderr)
+    cells = plan_cells(methods, task, setting, trials, base_seed, profile, done_keys(existing.records), max_steps, video_dir)
+    started = dt.datetime.now(dt.UTC)
+    invocation = f"{started.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
+    manifest_path = run_dir / "manifests" / f"{invocation}.json"
+    manifest = {
+        "invocation": invocation, "command": command, "task": task, "setting": setting, "profile": profile.name,
+        "trials": trials, "base_seed": base_seed, "workers": workers, "max_steps": max_steps,
+        "methods": {c.method.name: {"spec": c.method.spec, "config": c.method.config(), "method_hash": c.method_hash,
+                                    "observations": list(c.method.observations), "perception": c.method.perception}
+                    for c in cells},
+        "cells": [{"method": c.method.name, "stream": c.stream, "env_hash": c.env_hash, "demo_set": c.demo_set,
+                   "to_run": len(c.jobs), "already_recorded": c.trials - len(c.jobs)} for c in cells],
+        "env_configs": {c.stream: env_config(task, setting, c.stream, max_steps) for c in cells},
+        "versions": versions(), "git_rev": git_revision(), "started_utc": started.isoformat(timespec="seconds"),
+        "ended_utc": None, "episodes_recorded": 0, "train_s": {},
+    }
+    _write_json_atomic(manifest_path, manifest)
+    jobs = [j for c in cells for j in c.jobs]
+    cell_of = {(c.method.spec, c.stream): c for c in cells}
+    for c in cells:  # train (or load the cached checkpoint) once here, before any worker starts
+        if c.jobs:
+            manifest["train_s"][c.method.name] = round(_policy_for(c.jobs[0])[2], 2)
+    n_done = 0
+    with RecordWriter(path) as writer:
+        if workers <= 1 or len(jobs) <= 1:
+            results_iter = (run_job(j) for j in jobs)
+            pool = None
+        else:
+            pool = mp.get_context("spawn").Pool(min(workers, len(jobs)))
+            results_iter = pool.imap_unordered(run_job, jobs, chunksize=1)
+        try:
+            for job, res in results_iter:
+                cell = cell_of[(job.spec, job.stream)]
+                writer.append(make_record(res, job, cell, base_seed, invocation))
+                n_done += 1
+                if progress:
+                    progress(cell, res)
+        finally:
+            if pool is not None:
+                pool.terminate()
+                pool.join()
+            _close_worker()
+    manifest["ended_utc"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    manifest["episodes_recorded"] = n_done
+    _write_json_atomic(manifest_path, manifest)
+    return run_dir, cells
+
+
+def cell_records(path: Path, cell: CellRun, task: str, setting: str, trials: int, base_seed: int) -> list[dict]:
+    """The records of a cell's trials 0..trials-1 (this run's and earlier ones'), in trial order."""
+    want = {(cell.method.name, task, setting, cell.stream, i, episode_seed(task, setting, cell.stream, i, base_seed),
+             cell.method_hash, cell.env_hash, cell.demo_set) for i in range(trials)}
+    recs = {record_key(r): r for r in read_records(path).records if record_key(r) in want}
+    return sorted(recs.values(), key=lambda r: r["trial"])

@@ -1,0 +1,111 @@
+"""Per-episode records (DESIGN.md §10): one JSON line per finished episode, appended with a single
+``write`` and fsync'd, so a killed run loses at most the episode in flight. A torn last line (a
+kill mid-write, a full disk) is skipped and reported by the reader, and sealed with a newline
+before the next append so it never swallows the next record.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+KEY_FIELDS = ("method", "task", "setting", "stream", "trial", "seed", "method_hash", "env_hash", "demo_set")
+RECORDS_NAME = "episodes.jsonl"
+
+
+def record_key(rec: dict) -> tuple:
+    return tuple(rec[k] for k in KEY_FIELDS)
+
+
+@dataclass
+class ReadResult:
+    records: list[dict] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # "FILE:LINE: why", one per skipped line
+
+
+def read_records(path: str | Path) -> ReadResult:
+    """All complete records of one file; torn or corrupt lines are skipped and listed."""
+    path = Path(path)
+    out = ReadResult()
+    if not path.exists():
+        return out
+    with open(path, "rb") as f:
+        data = f.read()
+    lines = data.split(b"\n")
+    for i, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        last = i == len(lines)  # no newline after it: the write did not finish
+        try:
+            rec = json.loads(line)
+            if not isinstance(rec, dict) or any(k not in rec for k in KEY_FIELDS):
+                raise ValueError("not a record")
+        except ValueError:
+            why = "truncated last line (a run was killed mid-write)" if last else "corrupt line"
+            out.problems.append(f"{path}:{i}: {why}; skipped")
+            continue
+        out.records.append(rec)
+    return out
+
+
+def read_all(results_dir: str | Path) -> ReadResult:
+    """Every record under ``results_dir`` (all runs), with the problems found."""
+    out = ReadResult()
+    for p in sorted(Path(results_dir).rglob(RECORDS_NAME)):
+        r = read_records(p)
+        out.records += r.records
+        out.problems += r.problems
+    return out
+
+
+class RecordWriter:
+    """Appends records to one file; safe against kills between and during appends."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        size = os.fstat(self.fd).st_size
+        if size:
+            with open(self.path, "rb") as f:
+                f.seek(size - 1)
+                if f.read(1) != b"\n":
+                    self._write(b"\n")  # seal a torn line left by a killed writer
+
+    def _write(self, data: bytes) -> None:
+        n = os.write(self.fd, data)
+        if n != len(data):
+            raise OSError(f"short write to {self.path} ({n} of {len(data)} bytes)")
+        os.fsync(self.fd)
+
+    def append(self, rec: dict) -> None:
+        missing = [k for k in KEY_FIELDS if k not in rec]
+        if missing:
+            raise ValueError(f"record lacks key fields {missing}")
+        self._write((json.dumps(rec, sort_keys=True, default=_jsonable) + "\n").encode())
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def done_keys(records: Iterable[dict]) -> set[tuple]:
+    return {record_key(r) for r in records}
+
+
+def _jsonable(x):
+    import numpy as np
+
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)

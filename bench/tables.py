@@ -1,0 +1,359 @@
+"""``bench tables``: the paper's tables regenerated from per-episode records only (DESIGN.md §10).
+
+Writes into ``<results>/tables/`` (Markdown, LaTeX, CSV each) and ``<results>/figures/`` (PNG):
+
+- ``table1_static``, ``table2_dynamic``, ``table3_clutter``: success rate, n and the 95 % Wilson
+  interval per (method, task, setting); the paper's number beside it; "—" with the reason where
+  there are no records. A cell is read from the stream of the paper's rule (``bench.paper.paper_stream``).
+- ``stages``: per-stage success and Average Length of the multi-stage tasks, every stream.
+- ``comparisons``: every pair of methods on the paired episodes of a stream, McNemar's exact p.
+- ``claims``: the paper's stated orderings (``bench.paper.CLAIMS``) checked per task and pooled.
+- ``cells``: every (method, task, setting, stream) with records, whether in a paper table or not.
+
+Records of one cell with different method-config hash, env-config hash, demo set or profile are
+never merged: the group with the most records is shown and the others are listed in a footnote.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
+from bench.records import read_all
+from bench.stats import mcnemar_exact, wilson
+
+ALPHA = 0.05
+
+
+@dataclass
+class Cell:
+    method: str
+    task: str
+    setting: str
+    stream: str
+    records: list[dict]
+    ignored: list[tuple[tuple, int]] = field(default_factory=list)  # (group key, n) of other configs
+
+    @property
+    def n(self) -> int:
+        return len(self.records)
+
+    @property
+    def k(self) -> int:
+        return sum(bool(r["success"]) for r in self.records)
+
+    @property
+    def rate(self) -> float:
+        return self.k / self.n if self.n else float("nan")
+
+    @property
+    def group(self) -> tuple:
+        r = self.records[0]
+        return r["method_hash"], r["env_hash"], r["demo_set"], r["profile"]
+
+    @property
+    def revisions(self) -> list[str]:
+        return sorted({r["git_rev"] for r in self.records})
+
+
+def group_cells(records: list[dict], base_seed: int) -> dict[tuple, Cell]:
+    """(method, task, setting, stream) → the cell's records of one config group (see module doc)."""
+    groups: dict[tuple, dict[tuple, dict]] = defaultdict(lambda: defaultdict(dict))
+    for r in records:
+        if r.get("base_seed") != base_seed:
+            continue
+        cell = (r["method"], r["task"], r["setting"], r["stream"])
+        g = (r["method_hash"], r["env_hash"], r["demo_set"], r["profile"])
+        groups[cell][g][(r["trial"], r["seed"])] = r  # a key recorded twice counts once
+    out = {}
+    for cell, gs in groups.items():
+        ranked = sorted(gs.items(), key=lambda kv: (len(kv[1]), max(x["finished_utc"] for x in kv[1].values())), reverse=True)
+        best = sorted(ranked[0][1].values(), key=lambda r: r["trial"])
+        out[cell] = Cell(*cell, records=best, ignored=[(g, len(v)) for g, v in ranked[1:]])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- output
+@dataclass
+class Grid:
+    """A table: header row, rows of cell strings, footnotes, and flat CSV rows."""
+
+    key: str
+    title: str
+    header: list[str]
+    rows: list[list[str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    csv_rows: list[dict] = field(default_factory=list)
+
+    def markdown(self, preamble: str) -> str:
+        lines = [f"# {self.title}", "", preamble, "", "| " + " | ".join(self.header) + " |",
+                 "|" + "---|" * len(self.header)]
+        lines += ["| " + " | ".join(r) + " |" for r in self.rows]
+        if self.notes:
+            lines += [""] + [f"- {n}" for n in self.notes]
+        return "\n".join(lines) + "\n"
+
+    def latex(self, preamble: str) -> str:
+        def esc(s: str) -> str:
+            return (s.replace("\\", "\\textbackslash{}").replace("&", "\\&").replace("%", "\\%").replace("_", "\\_")
+                    .replace("#", "\\#").replace("π", "$\\pi$").replace("—", "--").replace("·", "$\\cdot$")
+                    .replace("≥", "$\\geq$").replace("<", "$<$").replace(">", "$>$"))
+
+        lines = [f"% {preamble}", "\\begin{table}[t]", "\\centering\\footnotesize", f"\\caption{{{esc(self.title)}}}",
+                 f"\\begin{{tabular}}{{l{'c' * (len(self.header) - 1)}}}", "\\toprule",
+                 " & ".join(esc(h) for h in self.header) + " \\\\", "\\midrule"]
+        lines += [" & ".join(esc(c) for c in r) + " \\\\" for r in self.rows]
+        lines += ["\\bottomrule", "\\end{tabular}"]
+        lines += [f"% {n}" for n in self.notes]
+        lines += ["\\end{table}"]
+        return "\n".join(lines) + "\n"
+
+    def csv(self) -> str:
+        buf = io.StringIO()
+        if self.csv_rows:
+            fields = list(dict.fromkeys(k for r in self.csv_rows for k in r))
+            w = csv.DictWriter(buf, fieldnames=fields)
+            w.writeheader()
+            w.writerows(self.csv_rows)
+        return buf.getvalue()
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}"
+
+
+def cell_text(c: Cell | None, paper: int | None, reason: str | None, in_paper: bool) -> str:
+    ref = "" if not in_paper else (" · paper N/A" if paper is None else f" · paper {paper}")
+    if c is None or c.n == 0:
+        return f"—{f' ({reason})' if reason else ''}{ref}"
+    lo, hi = wilson(c.k, c.n)
+    star = "*" if c.ignored else ""
+    return f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}] n={c.n}{star}{ref}"
+
+
+def _csv_row(table: str, method: str, task: str, setting: str, stream: str, c: Cell | None, paper) -> dict:
+    row = {"table": table, "method": method, "task": task, "setting": setting, "stream": stream,
+           "n": 0, "successes": 0, "rate": "", "wilson_lo": "", "wilson_hi": "", "paper": "" if paper is None else paper,
+           "method_hash": "", "env_hash": "", "demo_set": "", "profile": "", "git_revs": "", "other_configs": 0}
+    if c is not None and c.n:
+        lo, hi = wilson(c.k, c.n)
+        mh, eh, ds, pr = c.group
+        row.update(n=c.n, successes=c.k, rate=round(c.rate, 4), wilson_lo=round(lo, 4), wilson_hi=round(hi, 4),
+                   method_hash=mh, env_hash=eh, demo_set=ds, profile=pr, git_revs=" ".join(c.revisions),
+                   other_configs=sum(n for _, n in c.ignored))
+    return row
+
+
+def _ignored_note(c: Cell) -> str:
+    others = ", ".join(f"method {g[0]} / env {g[1]} / demos {g[2]} / {g[3]}: n={n}" for g, n in c.ignored)
+    return (f"* {c.method} {c.task} {c.setting}@{c.stream}: shows config method {c.group[0]} / env {c.group[1]}; "
+            f"records of other configs not merged: {others}")
+
+
+def _methods_for(table: PaperTable, cells: dict[tuple, Cell]) -> list[str]:
+    settings = set(table.settings)
+    extra = sorted({m for (m, t, s, _) in cells if s in settings} - set(table.numbers) - {"expert"})
+    return ["expert", *table.numbers, *extra]
+
+
+def paper_grid(table: PaperTable, cells: dict[tuple, Cell]) -> Grid:
+    header = ["Method", *[f"{t} {s.upper() if s in ('id', 'ood') else s}" for t, s in table.columns]]
+    g = Grid(table.key, table.title, header)
+    for m in _methods_for(table, cells):
+        row = [PAPER_LABEL.get(m, m) + (f" ({NOT_REIMPLEMENTED[m]})" if m in NOT_REIMPLEMENTED else "")]
+        for t, s in table.columns:
+            stream = paper_stream(m, s)
+            c = cells.get((m, t, s, stream))
+            paper = table.numbers.get(m, {}).get((t, s))
+            row.append(cell_text(c, paper, None, in_paper=m in table.numbers))
+            g.csv_rows.append(_csv_row(table.key, m, t, s, stream, c, paper))
+            if c is not None and c.ignored:
+                g.notes.append(_ignored_note(c))
+        g.rows.append(row)
+    g.notes.insert(0, "Cell: success % [95 % Wilson interval] n=episodes · the paper's number (50 real-robot trials). "
+                      "dynamic/clutter cells are read from the paper rule's stream: ACT, DP3, π0.5 @id, the others @workspace. "
+                      "— : no records at this base seed (`bench run --task T --setting S --method M --seed SEED`).")
+    return g
+
+
+def stages_grid(cells: dict[tuple, Cell]) -> Grid:
+    import tasks
+
+    g = Grid("stages", "Per-stage success and Average Length (multi-stage tasks)",
+             ["Task", "Method", "Setting", "n", "Per-stage success % (stage: object/task key)", "Average Length"])
+    for (m, t, s, st), c in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0], kv[0][2], kv[0][3])):
+        if c.n == 0 or c.records[0]["n_stages"] < 2:
+            continue
+        k = c.records[0]["n_stages"]
+        try:
+            stages = [f"{x.object_key}/{x.task_key}" for x in tasks.get_task(t).env_cls.stages]
+        except KeyError:
+            stages = []
+        if len(stages) != k:
+            stages = [f"stage {j + 1}" for j in range(k)]
+        per = [sum(r["stage_success"][j] for r in c.records) / c.n for j in range(len(stages))]
+        al = sum(r["average_length"] for r in c.records) / c.n
+        g.rows.append([t, PAPER_LABEL.get(m, m), f"{s}@{st}", str(c.n),
+                       " · ".join(f"{name} {_pct(p)}" for name, p in zip(stages, per, strict=False)), f"{al:.2f} / {len(stages)}"])
+        g.csv_rows.append({"task": t, "method": m, "setting": s, "stream": st, "n": c.n,
+                           **{f"stage_{j}": round(p, 4) for j, p in enumerate(per)}, "average_length": round(al, 4)})
+    return g
+
+
+def paired(a: Cell, b: Cell) -> tuple[int, int, int]:
+    """(only a succeeded, only b succeeded, pairs) over the episodes both ran (same trial and seed)."""
+    if a.group[1] != b.group[1]:
+        return 0, 0, 0  # different env configs: not the same episodes
+    ra = {(r["trial"], r["seed"]): bool(r["success"]) for r in a.records}
+    rb = {(r["trial"], r["seed"]): bool(r["success"]) for r in b.records}
+    both = ra.keys() & rb.keys()
+    return sum(ra[k] and not rb[k] for k in both), sum(rb[k] and not ra[k] for k in both), len(both)
+
+
+def comparisons_grid(cells: dict[tuple, Cell]) -> Grid:
+    g = Grid("comparisons", "Paired comparisons (same episodes of a stream), McNemar's exact test",
+             ["Task", "Setting", "A", "B", "pairs", "A %", "B %", "only A", "only B", "p"])
+    by_stream = defaultdict(list)
+    for c in cells.values():
+        by_stream[(c.task, c.setting, c.stream)].append(c)
+    for (t, s, st), cs in sorted(by_stream.items()):
+        cs = sorted(cs, key=lambda c: c.method)
+        for i, a in enumerate(cs):
+            for b in cs[i + 1:]:
+                only_a, only_b, n = paired(a, b)
+                if n == 0:
+                    continue
+                p = mcnemar_exact(only_a, only_b)
+                g.rows.append([t, f"{s}@{st}", a.method, b.method, str(n), _pct(a.rate), _pct(b.rate), str(only_a), str(only_b),
+                               f"{p:.3g}"])
+                g.csv_rows.append({"task": t, "setting": s, "stream": st, "a": a.method, "b": b.method, "pairs": n,
+                                   "a_rate": round(a.rate, 4), "b_rate": round(b.rate, 4), "only_a": only_a, "only_b": only_b,
+                                   "p_mcnemar": p})
+    return g
+
+
+def verdict(only_better: int, only_worse: int, pairs: int) -> tuple[str, float | None]:
+    if pairs == 0:
+        return "— no paired records", None
+    p = mcnemar_exact(only_better, only_worse)
+    if p < ALPHA:
+        return ("holds" if only_better > only_worse else "contradicted"), p
+    return "undecided", p
+
+
+def claims_grid(cells: dict[tuple, Cell]) -> Grid:
+    g = Grid("claims", "The paper's stated orderings, checked on paired episodes (McNemar exact, p < 0.05)",
+             ["Claim", "Task", "pairs", "better %", "worse %", "only better", "only worse", "p", "verdict", "paper says"])
+    tasks_all = sorted({t for (_, t, _, _) in cells})
+    for cl in CLAIMS:
+        tot_b = tot_w = tot_n = 0
+        for t in tasks_all:
+            a, b = cells.get((cl.better, t, cl.setting, cl.stream)), cells.get((cl.worse, t, cl.setting, cl.stream))
+            if a is None or b is None:
+                continue
+            ob, ow, n = paired(a, b)
+            tot_b, tot_w, tot_n = tot_b + ob, tot_w + ow, tot_n + n
+            v, p = verdict(ob, ow, n)
+            g.rows.append([cl.text, t, str(n), _pct(a.rate), _pct(b.rate), str(ob), str(ow), "" if p is None else f"{p:.3g}", v,
+                           cl.source])
+            g.csv_rows.append({"claim": cl.text, "task": t, "pairs": n, "only_better": ob, "only_worse": ow, "p": p, "verdict": v})
+        v, p = verdict(tot_b, tot_w, tot_n)
+        g.rows.append([cl.text, "all tasks (pooled)", str(tot_n), "", "", str(tot_b), str(tot_w), "" if p is None else f"{p:.3g}",
+                       v, cl.source])
+        g.csv_rows.append({"claim": cl.text, "task": "all", "pairs": tot_n, "only_better": tot_b, "only_worse": tot_w, "p": p,
+                           "verdict": v})
+    return g
+
+
+def cells_grid(cells: dict[tuple, Cell]) -> Grid:
+    g = Grid("cells", "Every cell with records", ["Method", "Task", "Setting", "n", "Success % [95 % CI]", "Avg Len",
+                                                  "median steps", "failures", "revisions"])
+    for (m, t, s, st), c in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][3], kv[0][0])):
+        lo, hi = wilson(c.k, c.n)
+        fails: dict[str, int] = defaultdict(int)
+        for r in c.records:
+            if r["failure_reason"]:
+                fails[r["failure_reason"].split(":")[0]] += 1
+        steps = sorted(r["steps"] for r in c.records)
+        al = sum(r["average_length"] for r in c.records) / c.n
+        g.rows.append([m, t, f"{s}@{st}", str(c.n), f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}]" + ("*" if c.ignored else ""),
+                       f"{al:.2f}", str(steps[c.n // 2]), ", ".join(f"{k} {v}" for k, v in sorted(fails.items())) or "-",
+                       " ".join(c.revisions)])
+        g.csv_rows.append(_csv_row("cells", m, t, s, st, c, None))
+        if c.ignored:
+            g.notes.append(_ignored_note(c))
+    return g
+
+
+def figure(table: PaperTable, cells: dict[tuple, Cell], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    methods = [m for m in _methods_for(table, cells) if any((m, t, s, paper_stream(m, s)) in cells for t, s in table.columns)
+               or m in table.numbers]
+    x = np.arange(len(table.columns))
+    w = 0.8 / max(len(methods), 1)
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(table.columns)), 3.6))
+    for i, m in enumerate(methods):
+        off = x - 0.4 + w * (i + 0.5)
+        ours = [cells.get((m, t, s, paper_stream(m, s))) for t, s in table.columns]
+        ys = [c.rate * 100 if c and c.n else np.nan for c in ours]
+        err = np.clip(np.array([[c.rate - wilson(c.k, c.n)[0], wilson(c.k, c.n)[1] - c.rate] if c and c.n
+                                else [0.0, 0.0] for c in ours]).T * 100, 0.0, None)
+        bars = ax.bar(off, ys, w, yerr=err, capsize=2, label=PAPER_LABEL.get(m, m))
+        paper = [table.numbers.get(m, {}).get(col) for col in table.columns]
+        px = [o for o, p in zip(off, paper, strict=True) if p is not None]
+        py = [p for p in paper if p is not None]
+        if py:
+            ax.scatter(px, py, marker="_", s=120, color=bars.patches[0].get_facecolor(), edgecolors="k", linewidths=2, zorder=3)
+    ax.set_xticks(x, [f"{t}\n{s}" for t, s in table.columns], fontsize=7)
+    ax.set_ylabel("success %")
+    ax.set_ylim(0, 105)
+    ax.set_title(f"{table.title} (bars: ours ± 95 % Wilson; ticks: paper)", fontsize=8)
+    ax.legend(fontsize=6, ncol=4, loc="upper right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def _write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "") -> dict:
+    """Regenerate every table from ``results``' records; returns a summary of what was written."""
+    read = read_all(results)
+    cells = group_cells(read.records, base_seed)
+    seeds = sorted({r.get("base_seed") for r in read.records})
+    pre = (f"Generated by `bench tables --seed {base_seed}` (code {revision or '?'}) from {sum(c.n for c in cells.values())} "
+           f"records at base seed {base_seed} under {results}/runs/*/episodes.jsonl; each record names its git revision (CSV).")
+    if not cells and read.records:
+        pre += f" No records at base seed {base_seed}; records exist at base seed(s) {seeds}: `bench tables --seed {seeds[0]}`."
+    grids = [paper_grid(t, cells) for t in TABLES.values()]
+    grids += [stages_grid(cells), comparisons_grid(cells), claims_grid(cells), cells_grid(cells)]
+    if only:
+        grids = [g for g in grids if g.key in only]
+    written = []
+    for g in grids:
+        for ext, text in (("md", g.markdown(pre)), ("tex", g.latex(pre)), ("csv", g.csv())):
+            p = results / "tables" / f"{g.key}.{ext}"
+            _write(p, text)
+            written.append(p)
+        if g.key in TABLES:
+            p = results / "figures" / f"{g.key}.png"
+            figure(TABLES[g.key], cells, p)
+            written.append(p)
+    return {"records": len(read.records), "cells": len(cells), "problems": read.problems, "written": written, "seeds": seeds}

@@ -1,0 +1,115 @@
+"""Records survive torn writes; tables computed from hand-made records have the right numbers."""
+
+import csv
+import json
+
+import pytest
+
+from bench.records import RecordWriter, read_records
+from bench.stats import mcnemar_exact, wilson
+from bench.tables import write_tables
+
+
+def _rec(method, task, setting, stream, trial, success, method_hash="m1", env_hash="e1", base_seed=1000, **kw):
+    r = {"method": method, "task": task, "setting": setting, "stream": stream, "trial": trial, "seed": 1000 + trial,
+         "method_hash": method_hash, "env_hash": env_hash, "demo_set": "none", "base_seed": base_seed, "profile": "paper",
+         "success": success, "stage_success": [success] * 3, "n_stages": 3, "average_length": 3 if success else 0,
+         "steps": 100, "failure_reason": None if success else "timeout", "git_rev": "abc1234",
+         "finished_utc": f"2026-01-01T00:00:{trial:02d}+00:00"}
+    r.update(kw)
+    return r
+
+
+def test_torn_last_line_is_skipped_reported_and_sealed(tmp_path):
+    p = tmp_path / "episodes.jsonl"
+    with RecordWriter(p) as w:
+        w.append(_rec("a", "pnp_box", "id", "id", 0, True))
+        w.append(_rec("a", "pnp_box", "id", "id", 1, False))
+    with open(p, "ab") as f:
+        f.write(json.dumps(_rec("a", "pnp_box", "id", "id", 2, True)).encode()[:40])  # killed mid-write
+    r = read_records(p)
+    assert [x["trial"] for x in r.records] == [0, 1]
+    assert len(r.problems) == 1 and "truncated" in r.problems[0]
+    with RecordWriter(p) as w:  # the next run seals the torn line before appending
+        w.append(_rec("a", "pnp_box", "id", "id", 2, True))
+    r = read_records(p)
+    assert [x["trial"] for x in r.records] == [0, 1, 2]
+    assert len(r.problems) == 1 and "corrupt" in r.problems[0]
+
+
+def test_record_without_key_fields_is_refused(tmp_path):
+    with RecordWriter(tmp_path / "x.jsonl") as w, pytest.raises(ValueError):
+        w.append({"method": "a"})
+
+
+def test_wilson_and_mcnemar_known_values():
+    lo, hi = wilson(7, 10)
+    assert lo == pytest.approx(0.3968, abs=1e-4) and hi == pytest.approx(0.8922, abs=1e-4)
+    lo, hi = wilson(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
+    lo, hi = wilson(50, 50)
+    assert lo == pytest.approx(0.9287, abs=1e-4) and hi == 1.0
+    assert mcnemar_exact(5, 1) == pytest.approx(0.21875)  # 2 · (1 + 6) / 64
+    assert mcnemar_exact(10, 0) == pytest.approx(2 / 1024)
+    assert mcnemar_exact(0, 0) == 1.0
+
+
+def _write(results, recs):
+    d = results / "runs" / "hand_made"
+    d.mkdir(parents=True)
+    (d / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+
+
+def test_tables_from_hand_made_records(tmp_path):
+    res = tmp_path / "results"
+    recs = []
+    # Table II, pnp_box: SID-C 10/10 and SID-O 3/10 on the same 10 @workspace episodes; DP3 4/10 @id
+    recs += [_rec("sid-closed", "pnp_box", "dynamic", "workspace", i, True) for i in range(10)]
+    recs += [_rec("sid-open", "pnp_box", "dynamic", "workspace", i, i < 3) for i in range(10)]
+    recs += [_rec("dp3", "pnp_box", "dynamic", "id", i, i < 4) for i in range(10)]
+    # Table I, hang_cup ood: MT3 7/10 with one config, and 5 more records of another config (not merged)
+    recs += [_rec("mt3", "hang_cup", "ood", "ood", i, i < 7) for i in range(10)]
+    recs += [_rec("mt3", "hang_cup", "ood", "ood", i, False, method_hash="m2") for i in range(5)]
+    # a record at the tuning seed must not enter the published tables
+    recs += [_rec("act", "pnp_box", "ood", "ood", 0, True, base_seed=0)]
+    _write(res, recs)
+    out = write_tables(res, base_seed=1000)
+    assert out["records"] == len(recs) and not out["problems"]
+
+    rows = list(csv.DictReader(open(res / "tables" / "table2_dynamic.csv")))
+    cell = {(r["method"], r["task"]): r for r in rows}
+    sc = cell[("sid-closed", "pnp_box")]
+    assert sc["n"] == "10" and sc["successes"] == "10" and sc["stream"] == "workspace" and sc["paper"] == "86"
+    assert float(sc["wilson_lo"]) == pytest.approx(wilson(10, 10)[0], abs=1e-4)
+    so = cell[("sid-open", "pnp_box")]
+    assert so["successes"] == "3" and float(so["wilson_hi"]) == pytest.approx(wilson(3, 10)[1], abs=1e-4)
+    dp = cell[("dp3", "pnp_box")]
+    assert dp["stream"] == "id" and dp["successes"] == "4"
+    assert cell[("act", "hang_tape")]["n"] == "0"  # no records: an empty cell, never a number
+    md = (res / "tables" / "table2_dynamic.md").read_text()
+    assert "100 [72, 100] n=10 · paper 86" in md and "— · paper 6" in md
+
+    t1 = list(csv.DictReader(open(res / "tables" / "table1_static.csv")))
+    mt3 = next(r for r in t1 if r["method"] == "mt3" and r["task"] == "hang_cup" and r["setting"] == "ood")
+    assert mt3["n"] == "10" and mt3["successes"] == "7" and mt3["other_configs"] == "5"
+    assert "not merged" in (res / "tables" / "table1_static.md").read_text()
+    act = next(r for r in t1 if r["method"] == "act" and r["task"] == "pnp_box" and r["setting"] == "ood")
+    assert act["n"] == "0"
+
+    claims = list(csv.DictReader(open(res / "tables" / "claims.csv")))
+    c = next(r for r in claims if r["claim"].startswith("SID-C > SID-O in dynamic") and r["task"] == "pnp_box")
+    assert c["pairs"] == "10" and c["only_better"] == "7" and c["only_worse"] == "0"
+    assert float(c["p"]) == pytest.approx(mcnemar_exact(7, 0)) and c["verdict"] == "holds"
+    # SID-C vs DP3 is checked @id, where only DP3 has records: no verdict
+    c = next(r for r in claims if r["claim"].startswith("SID-C > DP3 in dynamic") and r["task"] == "all")
+    assert c["pairs"] == "0" and c["verdict"].startswith("—")
+
+    comp = list(csv.DictReader(open(res / "tables" / "comparisons.csv")))
+    pair = next(r for r in comp if {r["a"], r["b"]} == {"sid-closed", "sid-open"})
+    assert pair["pairs"] == "10" and float(pair["p_mcnemar"]) == pytest.approx(mcnemar_exact(7, 0))
+
+    stages = (res / "tables" / "stages.md").read_text()
+    assert "box/open_box 30" in stages and "0.90 / 3" in stages  # SID-O on pnp_box: 3/10 through 3 stages
+    for key in ("table1_static", "table2_dynamic", "table3_clutter"):
+        assert (res / "figures" / f"{key}.png").stat().st_size > 1000
+        assert (res / "tables" / f"{key}.tex").read_text().count("\\\\") > 3
