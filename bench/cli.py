@@ -3,6 +3,7 @@
     bench list tasks|settings|methods
     bench run --task pnp_box --setting dynamic [--method M ...] [--trials N] [--seed S] [--profile smoke|quick|paper]
               [--workers W] [--stream id|workspace|ood] [--json] [--video DIR] [--results DIR]
+    bench demos --task T --n N [--placement id|ood|any] [--seed S] | bench demos --check FILE
     bench tables [--seed 1000]
     bench plan --profile paper [--table I|II|III]
     bench protocol [--task T]
@@ -217,6 +218,40 @@ def cmd_protocol(args) -> int:
     return 0
 
 
+def cmd_demos(args) -> int:
+    from bench.demos import DemoError, check_demo_file, record_demo_set
+
+    if args.check:
+        try:
+            s = check_demo_file(args.check)
+        except DemoError as e:
+            raise UsageError(str(e)) from None
+        print(f"{s['file']}: ok — {s['episodes']} episodes, {s['steps']} steps, env {s['env_id']}")
+        return 0
+    import tasks
+
+    if not args.task:
+        raise UsageError("bench demos needs --task (or --check FILE)")
+    try:
+        tasks.get_task(args.task)
+    except KeyError as e:
+        raise UsageError(str(e.args[0])) from None
+    t0 = time.time()
+
+    def progress(done, n, attempts):
+        print(f"[demos {args.task} {args.placement}] {done}/{n} recorded ({attempts} attempts, {time.time() - t0:.0f}s)",
+              file=sys.stderr, flush=True)
+
+    try:
+        ds = record_demo_set(args.task, args.n, args.placement, args.seed, progress=progress, force=args.force)
+    except DemoError as e:
+        raise UsageError(str(e)) from None
+    m = ds.meta
+    print(f"demo set {ds.id}: {m['n']} demos of {args.task} from {m['placement']} ({m['attempts']} attempts, "
+          f"{len(m['failed_seeds'])} failed and retried), {m['size_mb']} MB, recorded in {m['wall_s']}s -> {ds.h5}")
+    return 0
+
+
 def cmd_tables(args) -> int:
     from bench.evaluator import git_revision, results_dir
     from bench.tables import write_tables
@@ -286,6 +321,14 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("--seed", type=int, default=0)
     pc.add_argument("--json", action="store_true")
     pc.set_defaults(func=cmd_protocol)
+    pd = sub.add_parser("demos", help="record expert demonstrations (ManiSkill trajectory files) or check a file")
+    pd.add_argument("--task")
+    pd.add_argument("--n", type=int, default=2)
+    pd.add_argument("--placement", default="id", choices=["id", "ood", "any"])
+    pd.add_argument("--seed", type=int, default=0)
+    pd.add_argument("--force", action="store_true", help="re-record even if the set exists")
+    pd.add_argument("--check", metavar="FILE", help="validate a demo .h5 file and say what is wrong")
+    pd.set_defaults(func=cmd_demos)
     pt = sub.add_parser("tables", help="regenerate the paper's tables from the records")
     pt.add_argument("--seed", type=int, default=1000, help="base seed of the records to tabulate (published: 1000)")
     pt.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")

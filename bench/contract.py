@@ -12,7 +12,9 @@ A method is a class with
 - ``config()``: everything that defines it (hashed into every record's key), and
   ``train_config()``: the part that defines its training (methods with equal train configs and
   ``train_group`` share one checkpoint, e.g. SID-open and SID-closed);
-- ``train(demos, task, profile) -> Policy``.
+- ``train(demos, task, profile) -> Policy``: ``demos`` is a :class:`bench.demos.DemoSet` (recorded
+  by the evaluator when missing, then cached; read it with :class:`bench.dataset.DemoWindows`) or
+  ``None`` for a method without demos.
 
 A :class:`Policy` has ``reset(episode: EpisodeContext)`` and ``act(obs)``. ``act`` returns an action
 (the controller's action vector), an (H, d) action chunk executed in order, or a dict

@@ -32,6 +32,7 @@ from bench.seeding import episode_seed
 
 REPO = Path(__file__).resolve().parents[1]
 NO_DEMOS = "none"
+DEMO_SEED = 0  # demos come from their own seed stream ("demos-<placement>"), disjoint from every episode stream
 
 
 class EvaluationError(Exception):
@@ -138,8 +139,14 @@ def _policy_for(job: Job):
     key = (job.spec, job.task, job.profile.name, job.demo_set)
     if key not in _WORKER.setdefault("policies", {}):
         method = load_method(job.spec)
+        demos = None
+        if job.demo_set != NO_DEMOS:
+            from bench.demos import record_demo_set
+
+            demos = record_demo_set(job.task, method.demos.n, method.demos.placement, DEMO_SEED)  # cached after the first
+            assert demos.id == job.demo_set, (demos.id, job.demo_set)
         t0 = time.time()
-        policy = method.train(None, job.task, job.profile)
+        policy = method.train(demos, job.task, job.profile)
         _WORKER["policies"][key] = (method, policy, time.time() - t0)
     return _WORKER["policies"][key]
 
@@ -222,11 +229,16 @@ def plan_cells(methods, task: str, setting: str, trials: int, base_seed: int, pr
                done: set[tuple], max_steps: int | None = None, video_dir: str | None = None) -> list[CellRun]:
     cells = []
     for m in methods:
+        demo_set = NO_DEMOS
         if m.demos is not None and m.demos.n > 0:
-            raise EvaluationError(f"method {m.name!r} needs {m.demos.n} {m.demos.placement} demos; demo recording "
-                                  "(`bench demos`, issue 3) is not built yet")
+            from bench.demos import DemoError, demo_set_id
+
+            try:
+                demo_set = demo_set_id(task, m.demos.placement, m.demos.n, DEMO_SEED)
+            except DemoError as e:
+                raise EvaluationError(f"method {m.name!r}: {e}") from None
         for stream in streams_for(m, setting):
-            cell = CellRun(m, stream, method_hash(m), env_hash(task, setting, stream, max_steps), NO_DEMOS, trials=trials)
+            cell = CellRun(m, stream, method_hash(m), env_hash(task, setting, stream, max_steps), demo_set, trials=trials)
             for i in range(trials):
                 seed = episode_seed(task, setting, stream, i, base_seed)
                 key = (m.name, task, setting, stream, i, seed, cell.method_hash, cell.env_hash, cell.demo_set)

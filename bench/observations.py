@@ -55,18 +55,25 @@ def observe_wrist_rgb(env, raw) -> np.ndarray:
     return capture(env, WRIST, rgb=True)["image"]
 
 
-def observe_global_rgb(env, raw) -> np.ndarray:
-    return capture(env, GLOBAL, rgb=True)["image"]
-
-
-def observe_global_cloud(env, raw) -> dict:
+def global_view(env) -> dict:
+    """One global-camera capture: ``image``, and its cloud in the world frame cropped to the
+    workspace above the table (``points``, ``rgb``)."""
     cap = capture(env, GLOBAL, rgb=True)
     T_w_c = inv(extrinsic_cv(env, GLOBAL))
     pts = cap["points"] @ T_w_c[:3, :3].T + T_w_c[:3, 3]
     keep = np.ones(len(pts), dtype=bool)
     for axis, (lo, hi) in enumerate(GLOBAL_CROP):
         keep &= (pts[:, axis] >= lo) & (pts[:, axis] <= hi)
-    return {"points": pts[keep].astype(np.float32), "rgb": cap["rgb"][keep]}
+    return {"image": cap["image"], "points": pts[keep].astype(np.float32), "rgb": cap["rgb"][keep]}
+
+
+def observe_global_rgb(env, raw) -> np.ndarray:
+    return capture(env, GLOBAL, rgb=True)["image"]
+
+
+def observe_global_cloud(env, raw) -> dict:
+    g = global_view(env)
+    return {"points": g["points"], "rgb": g["rgb"]}
 
 
 OBSERVATIONS: dict[str, Callable] = {

@@ -1,0 +1,372 @@
+"""Demonstrations: successful scripted-expert episodes recorded into ManiSkill trajectory files
+(DESIGN.md §4, §6; SID paper §III-A, Appendix B).
+
+A demo set is ``<cache>/demos/<task>/<id>/trajectory.{h5,json}`` plus ``meta.json``. The ``.h5`` /
+``.json`` pair is ManiSkill's own format, written by ManiSkill's ``RecordEpisode`` (actions, env
+states, success), with the env id in gymnasium's importable ``module:EnvId`` form, so ManiSkill's
+replay tool replays it with a plain command::
+
+    python -m mani_skill.trajectory.replay_trajectory --traj-path <dir>/trajectory.h5 --use-first-env-state
+
+Each ``traj_<i>`` group also holds a ``sid_bench`` group with what the methods need at every
+control step t (the observation before action t), so no method re-renders a demo:
+
+- ``wrist/points`` (T, S, P, 3) float16, ``wrist/rgb`` (T, S, P, 3) uint8, ``wrist/count`` (T, S):
+  the wrist camera's cloud in its OpenCV frame, from the wrist camera alone, per segment
+  S = (object keys..., gripper) resampled to P points (``count`` = points visible before
+  resampling; 0 → the segment is not in view and its points are zeros); ``wrist/grasped`` (T,)
+  index of the grasped key or −1. Attribute ``labels``: the segment names.
+- ``T_ee_c`` (4, 4): the hand–eye transform T^{ee}_c (DESIGN.md §3), constant per episode.
+- ``obj_in_cam`` (T, K, 4, 4): ground-truth T^c_obj of every object key (camera = wrist, OpenCV).
+- ``ee_pose`` (T, 4, 4): the TCP pose in the robot base (measured); ``qpos`` (T, 9);
+  ``gripper_width`` (T,) m.
+- ``global/rgb`` (T, H, W, 3) uint8 and ``global/points`` / ``global/colors`` (T, N, 3): the global
+  camera's image and its cloud in the world frame cropped to the workspace (N points resampled).
+- ``stage`` (T,), ``kind`` (T,) (0 approach, 1 interact, 2 return: the expert's labels),
+  ``approach`` (T,) bool: the expert's approach segments (return-to-look excluded).
+- Actions in three forms: ManiSkill's ``actions`` (T, 7) (the ``pd_ee_pose`` action executed);
+  ``rel_action`` (T, 4, 4) = T^{ee_t}_{ee_{t+1}} with ee_t the *measured* TCP pose at t and
+  ee_{t+1} the *commanded* target of step t (so executing ``ee_pose(t) · rel_action[t]`` as the
+  absolute target reproduces the expert's command), with ``gripper_cmd`` (T,); ``terminate``
+  (T,) bool, true at each stage's last step before the return to the look pose.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from bench.contract import DemoRequest, cache_dir, config_hash
+
+FORMAT_VERSION = 1
+WRIST_POINTS = 256  # per segment (object key or gripper)
+GLOBAL_POINTS = 1024  # DP3 samples 512–1024 points per frame (Ze et al. 2024, official config); we keep 1024
+KINDS = ("approach", "interact", "return")
+PLACEMENTS = {"id": "id", "ood": "ood", "any": "workspace"}
+TRAJ_NAME = "trajectory"
+
+
+class DemoError(Exception):
+    """A demo file or request is bad; the message says what is wrong in one line."""
+
+
+@dataclass(frozen=True)
+class DemoSet:
+    id: str
+    task: str
+    path: Path  # the set's directory
+
+    @property
+    def h5(self) -> Path:
+        return self.path / f"{TRAJ_NAME}.h5"
+
+    @property
+    def meta(self) -> dict:
+        return json.loads((self.path / "meta.json").read_text())
+
+
+def code_version() -> str:
+    """The git tree hash of tasks/ (the scenes and the expert) and of this module, or the package
+    version outside a git checkout."""
+    repo = Path(__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD:tasks", "HEAD:bench/demos.py"], cwd=repo, capture_output=True,
+                             text=True, timeout=10)
+        st = subprocess.run(["git", "status", "--porcelain", "--", "tasks", "bench/demos.py"], cwd=repo, capture_output=True,
+                            text=True, timeout=10)
+        if out.returncode == 0:
+            dirty = any(line[:2] != "??" for line in st.stdout.splitlines())
+            return "-".join(h[:12] for h in out.stdout.split()) + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from importlib.metadata import version
+
+    return f"sid-bench-{version('sid-bench')}"
+
+
+def demo_set_id(task: str, placement: str, n: int, seed: int) -> str:
+    from bench.evaluator import env_hash
+
+    if placement not in PLACEMENTS:
+        raise DemoError(f"unknown placement {placement!r}; choose from {', '.join(PLACEMENTS)}")
+    return config_hash({"task": task, "placement": placement, "n": n, "seed": seed, "format": FORMAT_VERSION,
+                        "env": env_hash(task, "id", "id"), "code": code_version()})
+
+
+def demo_root() -> Path:
+    return cache_dir() / "demos"
+
+
+def find_demo_set(task: str, request: DemoRequest, seed: int = 0) -> DemoSet | None:
+    sid = demo_set_id(task, request.placement, request.n, seed)
+    d = demo_root() / task / sid
+    return DemoSet(sid, task, d) if (d / "meta.json").exists() else None
+
+
+# ---------------------------------------------------------------------------------------------- recording
+def _resample(n_out: int, n_in: int, rng: np.random.Generator) -> np.ndarray:
+    return rng.choice(n_in, n_out, replace=n_in < n_out)
+
+
+def capture_step(env, rng: np.random.Generator) -> dict:
+    """Everything ``sid_bench`` stores for the current state (see the module docstring)."""
+    from bench.observations import global_view, observe_proprio, observe_wrist_cloud
+    from tasks.perception import object_in_camera
+
+    u = env.unwrapped
+    wc = observe_wrist_cloud(env, None)
+    S = len(wc["labels"])
+    pts = np.zeros((S, WRIST_POINTS, 3), np.float16)
+    rgb = np.zeros((S, WRIST_POINTS, 3), np.uint8)
+    count = np.zeros(S, np.int32)
+    for s in range(S):
+        idx = np.flatnonzero(wc["label"] == s)
+        count[s] = len(idx)
+        if len(idx):
+            pick = idx[_resample(WRIST_POINTS, len(idx), rng)]
+            pts[s], rgb[s] = wc["points"][pick], wc["rgb"][pick]
+    gv = global_view(env)
+    g_pick = _resample(GLOBAL_POINTS, len(gv["points"]), rng) if len(gv["points"]) else np.zeros(GLOBAL_POINTS, int)
+    pro = observe_proprio(env, None)
+    return {
+        "wrist/points": pts, "wrist/rgb": rgb, "wrist/count": count,
+        "wrist/grasped": np.int8(wc["labels"].index(wc["grasped"]) if wc["grasped"] else -1),
+        "T_ee_c": wc["T_ee_c"],
+        "obj_in_cam": np.stack([object_in_camera(env, k) for k in u.object_keys]).astype(np.float32),
+        "ee_pose": pro["ee_pose"], "qpos": pro["qpos"], "gripper_width": np.float32(pro["gripper_width"]),
+        "global/rgb": gv["image"],
+        "global/points": gv["points"][g_pick].astype(np.float16) if len(gv["points"]) else np.zeros((GLOBAL_POINTS, 3), np.float16),
+        "global/colors": gv["rgb"][g_pick] if len(gv["points"]) else np.zeros((GLOBAL_POINTS, 3), np.uint8),
+    }
+
+
+def _stage_ends(stage: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """Termination flags: true at each stage's last non-return step."""
+    term = np.zeros(len(stage), bool)
+    for s in np.unique(stage):
+        idx = np.flatnonzero((stage == s) & (kind != KINDS.index("return")))
+        if len(idx):
+            term[idx[-1]] = True
+    return term
+
+
+def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tuple[bool, dict]:
+    """Run the expert from the env's current (just reset) state, capturing every step."""
+    from tasks.geometry import action_to_ee_pose, inv
+
+    steps: list[dict] = []
+    labels = []
+    actions = []
+    success = False
+    for _ in range(max_steps):
+        lab = expert.label()
+        snap = capture_step(env, rng)
+        a = expert.act()
+        steps.append(snap)
+        labels.append(lab)
+        actions.append(np.asarray(a, np.float32))
+        _, _, _, _, info = env.step(a)
+        if bool(info["success"][0]):
+            success = True
+            break
+        if expert.done:
+            break
+    T = len(steps)
+    data = {k: np.stack([s[k] for s in steps]) for k in steps[0] if k != "T_ee_c"}
+    data["T_ee_c"] = steps[0]["T_ee_c"]
+    stage = np.array([lab["stage"] for lab in labels], np.int16)
+    kind = np.array([KINDS.index(lab["kind"]) for lab in labels], np.int8)
+    acts = np.stack(actions)
+    data["stage"], data["kind"] = stage, kind
+    data["approach"] = kind == KINDS.index("approach")
+    data["rel_action"] = np.stack([inv(data["ee_pose"][t].astype(np.float64)) @ action_to_ee_pose(acts[t])
+                                   for t in range(T)]).astype(np.float32)
+    data["gripper_cmd"] = acts[:, -1].copy()
+    data["terminate"] = _stage_ends(stage, kind)
+    return success, data
+
+
+def _write_sid_group(group: h5py.Group, data: dict, labels: list[str]) -> None:
+    g = group.create_group("sid_bench")
+    for k, v in data.items():
+        comp = {"compression": "gzip", "compression_opts": 4} if np.asarray(v).ndim >= 2 and np.asarray(v).size > 4096 else {}
+        g.create_dataset(k, data=v, **comp)
+    g["wrist"].attrs["labels"] = json.dumps(labels)
+    g.attrs["kinds"] = json.dumps(KINDS)
+    g.attrs["rel_action"] = "T^{ee_t}_{target_t}: measured TCP at t to the pd_ee_pose target commanded at t (robot base)"
+
+
+def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, progress=None, force: bool = False) -> DemoSet:
+    """Record ``n`` successful expert episodes (failures retried with the next seed), or return the
+    existing set with the same id. Written to a temp dir and renamed: no half-written set survives."""
+    import gymnasium as gym
+    from mani_skill.utils.wrappers import RecordEpisode
+
+    import tasks
+    from bench.seeding import episode_seed
+
+    info = tasks.get_task(task)
+    if n < 1:
+        raise DemoError("--n must be ≥ 1")
+    sid = demo_set_id(task, placement, n, seed)
+    final = demo_root() / task / sid
+    if (final / "meta.json").exists() and not force:
+        return DemoSet(sid, task, final)
+    tmp = demo_root() / task / f".tmp-{sid}-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    env = gym.make(info.env_id, placement=PLACEMENTS[placement])
+    env = RecordEpisode(env, str(tmp), trajectory_name=TRAJ_NAME, save_video=False, save_on_reset=False, record_reward=False,
+                        source_type="motionplanning", source_desc=f"sid-bench scripted expert ({task}), bench.demos")
+    u = env.unwrapped
+    t0 = time.time()
+    attempts, failed, seeds = 0, [], []
+    try:
+        while len(seeds) < n:
+            s = episode_seed(task, f"demos-{placement}", placement, attempts, seed)
+            attempts += 1
+            env.reset(seed=s, options={"episode_index": attempts - 1})
+            expert = info.make_expert(env, replan=True)
+            ok, data = record_episode(env, expert, np.random.default_rng(s), u.max_steps)
+            env.flush_trajectory(save=ok)
+            if not ok:
+                failed.append(s)
+                if attempts > 3 * n + 10:
+                    raise DemoError(f"{task}: the expert failed {len(failed)} of {attempts} attempts; not recording")
+                continue
+            _write_sid_group(env._h5_file[f"traj_{len(seeds)}"], data, [*u.object_keys, "gripper"])
+            seeds.append(s)
+            if progress:
+                progress(len(seeds), n, attempts)
+    finally:
+        env.close()
+    _fix_json(tmp / f"{TRAJ_NAME}.json", info, sid)
+    h5_size = (tmp / f"{TRAJ_NAME}.h5").stat().st_size
+    meta = {"id": sid, "task": task, "env_id": info.env_id, "placement": placement, "n": n, "base_seed": seed,
+            "episode_seeds": seeds, "attempts": attempts, "failed_seeds": failed, "format": FORMAT_VERSION,
+            "code": code_version(), "wall_s": round(time.time() - t0, 1), "size_mb": round(h5_size / 2**20, 2),
+            "wrist_points": WRIST_POINTS, "global_points": GLOBAL_POINTS}
+    (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+    if final.exists():
+        shutil.rmtree(final)
+    tmp.rename(final)
+    return DemoSet(sid, task, final)
+
+
+def _fix_json(path: Path, info, sid: str) -> None:
+    """ManiSkill's replay calls gym.make(env_id): store the id as ``module:EnvId`` so it imports
+    our task module itself."""
+    d = json.loads(path.read_text())
+    d["env_info"]["env_id"] = f"{info.env_cls.__module__}:{info.env_id}"
+    d["sid_bench"] = {"demo_set": sid, "format": FORMAT_VERSION}
+    path.write_text(json.dumps(d, indent=2))
+
+
+# ---------------------------------------------------------------------------------------------- checking
+REQUIRED = ("actions", "env_states", "success", "sid_bench")
+SID_FIELDS = {"wrist/points": 4, "wrist/rgb": 4, "wrist/count": 2, "wrist/grasped": 1, "obj_in_cam": 4, "ee_pose": 3,
+              "qpos": 2, "gripper_width": 1, "global/rgb": 4, "global/points": 3, "global/colors": 3, "stage": 1, "kind": 1,
+              "approach": 1, "rel_action": 3, "gripper_cmd": 1, "terminate": 1}
+
+
+def check_demo_file(path: str | Path) -> dict:
+    """Validate a demo file (schema, lengths, finite values, success); raises DemoError saying
+    what is wrong, else returns a summary."""
+    path = Path(path)
+    if path.suffix != ".h5":
+        raise DemoError(f"{path}: expected a .h5 trajectory file")
+    if not path.is_file():
+        raise DemoError(f"{path}: no such file")
+    jpath = path.with_suffix(".json")
+    if not jpath.is_file():
+        raise DemoError(f"{path}: its metadata {jpath.name} is missing")
+    try:
+        meta = json.loads(jpath.read_text())
+        episodes = meta["episodes"]
+        env_id = meta["env_info"]["env_id"]
+    except (ValueError, KeyError) as e:
+        raise DemoError(f"{jpath}: not a ManiSkill trajectory json ({type(e).__name__}: {e})") from None
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise DemoError(f"{path}: not a readable HDF5 file (truncated or corrupt: {e})") from None
+    total = 0
+    try:
+        for ep in episodes:
+            name = f"traj_{ep['episode_id']}"
+            if name not in f:
+                raise DemoError(f"{path}: {name} listed in the json is missing from the h5")
+            g = f[name]
+            for k in REQUIRED:
+                if k not in g:
+                    raise DemoError(f"{path}: {name} lacks {k!r}")
+            try:
+                T = g["actions"].shape[0]
+                acts = g["actions"][:]
+            except (OSError, KeyError) as e:
+                raise DemoError(f"{path}: {name}/actions unreadable (truncated file?): {e}") from None
+            if T == 0 or not np.isfinite(acts).all():
+                raise DemoError(f"{path}: {name} has no actions or non-finite ones")
+            if not bool(g["success"][-1]):
+                raise DemoError(f"{path}: {name} does not end in success")
+            sb = g["sid_bench"]
+            for k, ndim in SID_FIELDS.items():
+                if k not in sb:
+                    raise DemoError(f"{path}: {name}/sid_bench lacks {k!r}")
+                try:
+                    arr = sb[k][:]
+                except OSError as e:
+                    raise DemoError(f"{path}: {name}/sid_bench/{k} unreadable (truncated file?): {e}") from None
+                if arr.ndim != ndim or arr.shape[0] != T:
+                    raise DemoError(f"{path}: {name}/sid_bench/{k} has shape {arr.shape}, expected {ndim} dims and {T} steps")
+                if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+                    raise DemoError(f"{path}: {name}/sid_bench/{k} has non-finite values")
+            total += T
+    finally:
+        f.close()
+    return {"file": str(path), "env_id": env_id, "episodes": len(episodes), "steps": total}
+
+
+# ---------------------------------------------------------------------------------------------- replays
+def execute_relative(demo: DemoSet, index: int) -> dict:
+    """Execute demo ``index``'s relative EE actions through the controller from its first state
+    (each target = the measured TCP pose · rel_action[t], as an egocentric policy acts) and compare
+    the EE path with the recorded one. Returns success and the max position / rotation errors."""
+    import gymnasium as gym
+    from mani_skill.trajectory import utils as traj_utils
+
+    import tasks
+    from tasks.geometry import ee_pose_action, inv, rotation_angle
+
+    meta = json.loads((demo.path / f"{TRAJ_NAME}.json").read_text())
+    ep = meta["episodes"][index]
+    info = tasks.get_task(demo.task)
+    env = gym.make(info.env_id, **{k: v for k, v in meta["env_info"]["env_kwargs"].items() if k != "sim_backend"})
+    try:
+        env.reset(**ep["reset_kwargs"])
+        with h5py.File(demo.h5, "r") as f:
+            g = f[f"traj_{ep['episode_id']}"]
+            env.unwrapped.set_state_dict(traj_utils.dict_to_list_of_dicts(g["env_states"])[0])
+            rel = g["sid_bench/rel_action"][:].astype(np.float64)
+            grip = g["sid_bench/gripper_cmd"][:]
+            ref = g["sid_bench/ee_pose"][:].astype(np.float64)
+        u = env.unwrapped
+        dp, dr, success = 0.0, 0.0, False
+        for t in range(len(rel)):
+            ee = inv(u.base_pose()) @ u.tcp_pose()
+            e = inv(ref[t]) @ ee
+            dp = max(dp, float(np.linalg.norm(e[:3, 3])))
+            dr = max(dr, float(np.degrees(rotation_angle(e[:3, :3]))))
+            _, _, _, _, inf = env.step(ee_pose_action(ee @ rel[t], float(grip[t])))
+            success = success or bool(inf["success"][0])
+        return {"index": index, "success": success, "max_pos_err_m": dp, "max_rot_err_deg": dr, "steps": len(rel)}
+    finally:
+        env.close()

@@ -1,0 +1,145 @@
+"""Demo sets: deterministic recording, ManiSkill's own replay, relative-EE execution, geometry of
+what is recorded (T^c_obj on the object's cloud, finger points through T^{ee}_c), the reader, and
+clear errors for bad files."""
+
+import json
+import os
+import subprocess
+import sys
+
+import gymnasium as gym
+import h5py
+import numpy as np
+import pytest
+import trimesh
+from mani_skill.trajectory import utils as traj_utils
+from scipy.spatial import cKDTree
+
+from bench.dataset import DemoWindows
+from bench.demos import DemoError, check_demo_file, execute_relative, record_demo_set
+from tasks.geometry import inv, pose_to_matrix
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    d = tmp_path_factory.mktemp("cache")
+    mp.setenv("SID_BENCH_CACHE", str(d))
+    yield d
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def pnp_demo(cache):
+    return record_demo_set("pnp_box", 1, "id", seed=0)
+
+
+def _arrays(h5path):
+    out = {}
+    with h5py.File(h5path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
+def test_recording_the_same_seed_twice_gives_identical_arrays(cache):
+    a = record_demo_set("open_drawer", 1, "id", seed=0)
+    first = _arrays(a.h5)
+    b = record_demo_set("open_drawer", 1, "id", seed=0, force=True)
+    assert a.id == b.id
+    second = _arrays(b.h5)
+    assert first.keys() == second.keys() and "traj_0/sid_bench/wrist/points" in first
+    for k in first:
+        np.testing.assert_array_equal(first[k], second[k], err_msg=k)
+    assert record_demo_set("open_drawer", 1, "id", seed=0).id == a.id  # reused, not re-recorded
+    assert not [p for p in (cache / "demos" / "open_drawer").iterdir() if p.name.startswith(".tmp")]
+
+
+def test_maniskill_replay_tool_replays_the_demo(pnp_demo):
+    meta = json.loads(pnp_demo.h5.with_suffix(".json").read_text())
+    assert meta["env_info"]["env_id"] == "tasks.pnp_box:SID-PnPBox-v0"
+    r = subprocess.run([sys.executable, "-m", "mani_skill.trajectory.replay_trajectory", "--traj-path", str(pnp_demo.h5),
+                        "--use-first-env-state"], capture_output=True, text=True, timeout=600, cwd=pnp_demo.path,
+                       env={**os.environ})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "1/1=100.00%" in r.stdout + r.stderr
+
+
+def test_relative_ee_actions_through_the_controller_reproduce_the_path(pnp_demo):
+    r = execute_relative(pnp_demo, 0)
+    assert r["success"]
+    assert r["max_pos_err_m"] < 0.005 and r["max_rot_err_deg"] < 2.0
+
+
+def _env_at(demo, t):
+    meta = json.loads(demo.h5.with_suffix(".json").read_text())
+    ep = meta["episodes"][0]
+    env = gym.make("SID-PnPBox-v0", placement="id")
+    env.reset(**ep["reset_kwargs"])
+    with h5py.File(demo.h5, "r") as f:
+        env.unwrapped.set_state_dict(traj_utils.dict_to_list_of_dicts(f["traj_0/env_states"])[t])
+    return env
+
+
+def test_recorded_object_pose_matches_its_points_and_finger_points_land_on_the_fingers(pnp_demo):
+    with h5py.File(pnp_demo.h5, "r") as f:
+        sb = f["traj_0/sid_bench"]
+        labels = json.loads(sb["wrist"].attrs["labels"])
+        t = 0
+        pts = sb["wrist/points"][t].astype(np.float64)
+        T_c_obj = sb["obj_in_cam"][t].astype(np.float64)
+        T_ee_c, ee = sb["T_ee_c"][:].astype(np.float64), sb["ee_pose"][t].astype(np.float64)
+        count = sb["wrist/count"][t]
+    env = _env_at(pnp_demo, t)
+    u = env.unwrapped
+    # the pick object (one rigid body): its points, put in its recorded pose's frame, lie on its model surface
+    k = labels.index("object")
+    assert count[k] > 100
+    p_obj = (inv(T_c_obj[k]) @ np.c_[pts[k], np.ones(len(pts[k]))].T).T[:, :3]
+    d, _ = cKDTree(u.model_points("object", 20000)).query(p_obj)
+    assert np.median(d) < 0.002 and np.percentile(d, 95) < 0.004
+    # a wrong pose does not fit: 2 cm higher, the same (mostly top-face) points are off the surface
+    d_bad, _ = cKDTree(u.model_points("object", 20000) + [0, 0, 0.02]).query(p_obj)
+    assert np.median(d_bad) > 0.005
+    # gripper points through T^{ee}_c and the recorded EE pose land on the hand/finger meshes
+    g = labels.index("gripper")
+    pw = (u.base_pose() @ ee @ T_ee_c @ np.c_[pts[g], np.ones(len(pts[g]))].T).T[:, :3]
+    meshes = []
+    for name in ("panda_hand", "panda_leftfinger", "panda_rightfinger"):
+        link = u.agent.robot.links_map[name]
+        m = link.generate_mesh(lambda *_: True, "visual_test")[0].copy()
+        m.apply_transform(pose_to_matrix(link.pose))
+        meshes.append(m)
+    d, _ = cKDTree(trimesh.util.concatenate(meshes).sample(60000)).query(pw)
+    assert np.percentile(d, 95) < 0.004
+    env.close()
+
+
+def test_reader_windows_and_stored_stats(pnp_demo):
+    w = DemoWindows(pnp_demo, ["wrist/points", "gripper_width", "ee_pose"], action_form="relative", n_obs=2, horizon=8)
+    with h5py.File(pnp_demo.h5, "r") as f:
+        T = f["traj_0/actions"].shape[0]
+        term = f["traj_0/sid_bench/terminate"][:]
+    assert len(w) == T
+    first, last = w[0], w[T - 1]
+    assert first["obs"]["wrist/points"].shape == (2, 3, 256, 3)
+    assert np.array_equal(first["obs"]["ee_pose"][0].numpy(), first["obs"]["ee_pose"][1].numpy())  # history padded
+    assert first["action"].shape == (8, 11) and not first["pad"].any()
+    assert last["pad"].sum() == 7
+    assert term.sum() == 3 and term[-1]  # three stages, the last ends the demo
+    stats = list(pnp_demo.path.glob("stats-*.json"))
+    assert len(stats) == 1 and len(json.loads(stats[0].read_text())["action"]["mean"]) == 11
+
+
+def test_check_reports_a_truncated_or_incomplete_file(pnp_demo, tmp_path):
+    assert check_demo_file(pnp_demo.h5)["episodes"] == 1
+    bad = tmp_path / "cut.h5"
+    bad.write_bytes(pnp_demo.h5.read_bytes()[:50_000])
+    (tmp_path / "cut.json").write_text(pnp_demo.h5.with_suffix(".json").read_text())
+    with pytest.raises(DemoError, match="truncated"):
+        check_demo_file(bad)
+    with pytest.raises(DemoError, match="missing"):
+        lonely = tmp_path / "lonely.h5"
+        lonely.write_bytes(b"")
+        check_demo_file(lonely)
+    r = subprocess.run([sys.executable, "-m", "bench.cli", "demos", "--check", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "truncated" in r.stderr
