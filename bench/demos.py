@@ -223,15 +223,19 @@ def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, pro
     tmp = demo_root() / task / f".tmp-{sid}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
+    larger = None if force else _larger_set(task, placement, n, seed)
+    if larger is not None:
+        return _prefix_of(larger, n, sid, tmp, final)
     env = gym.make(info.env_id, placement=PLACEMENTS[placement])
     env = RecordEpisode(env, str(tmp), trajectory_name=TRAJ_NAME, save_video=False, save_on_reset=False, record_reward=False,
                         source_type="motionplanning", source_desc=f"sid-bench scripted expert ({task}), bench.demos")
     u = env.unwrapped
     t0 = time.time()
-    attempts, failed, seeds = 0, [], []
+    attempts, failed, seeds, tried = 0, [], [], []
     try:
         while len(seeds) < n:
             s = episode_seed(task, f"demos-{placement}", placement, attempts, seed)
+            tried.append(s)
             attempts += 1
             env.reset(seed=s, options={"episode_index": attempts - 1})
             expert = info.make_expert(env, replan=True)
@@ -251,7 +255,7 @@ def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, pro
     _fix_json(tmp / f"{TRAJ_NAME}.json", info, sid)
     h5_size = (tmp / f"{TRAJ_NAME}.h5").stat().st_size
     meta = {"id": sid, "task": task, "env_id": info.env_id, "placement": placement, "n": n, "base_seed": seed,
-            "episode_seeds": seeds, "attempts": attempts, "failed_seeds": failed, "format": FORMAT_VERSION,
+            "episode_seeds": seeds, "attempts": attempts, "failed_seeds": failed, "attempt_seeds": tried, "format": FORMAT_VERSION,
             "code": code_version(), "wall_s": round(time.time() - t0, 1), "size_mb": round(h5_size / 2**20, 2),
             "wrist_points": WRIST_POINTS, "global_points": GLOBAL_POINTS}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
@@ -259,6 +263,38 @@ def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, pro
         shutil.rmtree(final)
     tmp.rename(final)
     return DemoSet(sid, task, final)
+
+
+def _larger_set(task: str, placement: str, n: int, seed: int) -> DemoSet | None:
+    """An existing set of the same task, placement, seed and code with more demos: its first n
+    demos are exactly the n-demo set (same seed sequence, retries included)."""
+    best = None
+    for meta_path in (demo_root() / task).glob("*/meta.json"):
+        m = json.loads(meta_path.read_text())
+        current = m["id"] == demo_set_id(task, m["placement"], m["n"], m["base_seed"])  # same env config, code, format
+        if current and (m["placement"], m["base_seed"]) == (placement, seed) and m["n"] > n and (best is None or m["n"] < best.meta["n"]):
+            best = DemoSet(m["id"], task, meta_path.parent)
+    return best
+
+
+def _prefix_of(src: DemoSet, n: int, sid: str, tmp: Path, final: Path) -> DemoSet:
+    with h5py.File(src.h5, "r") as fs, h5py.File(tmp / f"{TRAJ_NAME}.h5", "w") as fd:
+        for i in range(n):
+            fs.copy(fs[f"traj_{i}"], fd, name=f"traj_{i}")
+    d = json.loads(src.h5.with_suffix(".json").read_text())
+    d["episodes"] = d["episodes"][:n]
+    d["sid_bench"]["demo_set"] = sid
+    (tmp / f"{TRAJ_NAME}.json").write_text(json.dumps(d, indent=2))
+    m = src.meta
+    tried = m["attempt_seeds"][:m["attempt_seeds"].index(m["episode_seeds"][n - 1]) + 1]
+    meta = {**m, "id": sid, "n": n, "episode_seeds": m["episode_seeds"][:n], "attempt_seeds": tried, "attempts": len(tried),
+            "failed_seeds": [s for s in m["failed_seeds"] if s in tried], "derived_from": src.id,
+            "size_mb": round((tmp / f"{TRAJ_NAME}.h5").stat().st_size / 2**20, 2)}
+    (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+    if final.exists():
+        shutil.rmtree(final)
+    tmp.rename(final)
+    return DemoSet(sid, src.task, final)
 
 
 def _fix_json(path: Path, info, sid: str) -> None:

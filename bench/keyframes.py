@@ -14,7 +14,8 @@ poses and gripper widths only (no expert labels):
   slows at without stopping);
 * **stage boundaries**: between stages the robot returns to its initial look pose (``T_init``, the
   first frame, paper §B "Stage Transition"); each return that is followed by a departure is a
-  boundary, placed at the slowest step of the visit, where the next stage's reaching begins;
+  boundary, placed where the next stage's reaching departs (the end of a pause at the look pose,
+  else the slowest step of the visit);
 * **reaching** of a stage starts at its boundary (the episode's first step for stage 0) and ends
   the step before its first interaction keyframe: the first rest or stationary gripper event after
   leaving the look pose. If that first event is a *release* (fingers opening), the descent that led
@@ -60,8 +61,8 @@ AWAY_RADIUS = 0.10
 # Events this close (steps) to a keyframe already kept are the same keyframe (a stop and the grasp
 # that starts in it, ±1 step of noise at a threshold crossing).
 MERGE_GAP = 2
-# Weight of rotation against translation when ranking the slowest step of a visit: a 5 cm lever
-# (1°/step of wrist rotation counts like 0.9 mm/step of translation).
+# Weight of rotation against translation when a look-pose visit has no pause and the slowest step of
+# it is the boundary: a 5 cm lever (1°/step of wrist rotation counts like 0.9 mm/step of translation).
 ROT_LEVER = 0.05
 
 
@@ -81,8 +82,9 @@ class Segmentation:
 def pose_rates(ee_poses: np.ndarray, window: int = RATE_WINDOW) -> tuple[np.ndarray, np.ndarray]:
     """Per-step net translation (m/step) and rotation (rad/step) rates, shape (T,) each.
 
-    Rate ``t`` is the pose change over steps ``t-⌊(w-1)/2⌋ … t+⌈(w+1)/2⌉`` divided by its length,
-    i.e. it is centred on the motion from ``t`` to ``t+1`` (clipped at the ends)."""
+    Rate ``t`` is the net pose change from step ``t-⌊(w-1)/2⌋`` to ``t+⌊w/2⌋+1`` divided by the steps
+    between (``w`` = 3: from ``t-1`` to ``t+2``), i.e. centred on the motion from ``t`` to ``t+1``
+    (clipped at the ends)."""
     T = len(ee_poses)
     t = np.arange(T)
     lo = np.clip(t - (window - 1) // 2, 0, T - 1)
@@ -139,8 +141,9 @@ def detect(ee_poses: np.ndarray, gripper_width: np.ndarray, *, v_stop: float = V
             continue
         if d_pos[last:a].max(initial=0.0) < away_radius or d_pos[b:].max(initial=0.0) < away_radius:
             continue  # never left, or never leaves again (the final settle)
-        seg = slow[a:b + 1]
-        k = a + int(np.flatnonzero(seg <= seg.min() + 1e-4)[-1])  # slowest step; the last of a pause
+        paused = _runs(rest[a:b + 1])
+        # where the next stage departs: the end of a pause at the look pose, else the slowest step
+        k = a + (paused[-1][1] if paused else int(np.argmin(slow[a:b + 1])))
         bounds.append(k)
         last = k
 
@@ -157,6 +160,7 @@ def detect(ee_poses: np.ndarray, gripper_width: np.ndarray, *, v_stop: float = V
             reach.append((s0, s1 - 1))
             continue
         k, _ = min(cands)
+        # is the first interaction a release (an opening that starts within the stop at k)?
         release = any(g[2] > 0 and k <= g[0] <= _run_end(rest_runs, k) + 1 for g in grips if after <= g[0] < s1)
         if release:
             before = [d for d in dips if s0 + 1 < d < k - 1]

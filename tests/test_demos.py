@@ -42,15 +42,17 @@ def _arrays(h5path):
 
 
 def test_recording_the_same_seed_twice_gives_identical_arrays(cache):
-    a = record_demo_set("open_drawer", 1, "id", seed=0)
-    first = _arrays(a.h5)
-    b = record_demo_set("open_drawer", 1, "id", seed=0, force=True)
-    assert a.id == b.id
-    second = _arrays(b.h5)
-    assert first.keys() == second.keys() and "traj_0/sid_bench/wrist/points" in first
-    for k in first:
-        np.testing.assert_array_equal(first[k], second[k], err_msg=k)
-    assert record_demo_set("open_drawer", 1, "id", seed=0).id == a.id  # reused, not re-recorded
+    big = record_demo_set("open_drawer", 2, "id", seed=0)
+    small = record_demo_set("open_drawer", 1, "id", seed=0)  # the first demo of the 2-demo set, copied
+    assert small.meta["derived_from"] == big.id and small.id != big.id
+    derived = _arrays(small.h5)
+    direct = record_demo_set("open_drawer", 1, "id", seed=0, force=True)  # recorded again from scratch
+    assert direct.id == small.id and "derived_from" not in direct.meta
+    again = _arrays(direct.h5)
+    assert derived.keys() == again.keys() and "traj_0/sid_bench/wrist/points" in derived
+    for k in derived:
+        np.testing.assert_array_equal(derived[k], again[k], err_msg=k)
+    assert record_demo_set("open_drawer", 1, "id", seed=0).id == small.id  # reused, not re-recorded
     assert not [p for p in (cache / "demos" / "open_drawer").iterdir() if p.name.startswith(".tmp")]
 
 

@@ -59,16 +59,20 @@ class _Builder:
         return T
 
 
-def _pick_and_place() -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+def _pick_and_place(pause: int = 0) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
     """Stage 0: reach the object, close, lift, return to the look pose. Stage 1: carry (slowing over
-    the target, no stop), lower, open, clear, return and settle at the look pose."""
+    the target, no stop), lower, open, clear, return and settle at the look pose. ``pause``: idle
+    steps at the look pose before each stage departs."""
     b = _Builder()
+    b.hold(pause)
+    b.marks["start"] = b.t
     obj, target = np.array([0.10, 0.15, 0.03]), np.array([0.15, -0.20, 0.12])
     b.move(obj, 0.015)  # reaching, comes to rest at the grasp pose
     b.marks["grasp"] = b.t  # the first interaction step: the gripper closes from here
     b.hold(8, width=HELD)
     b.move(obj + [0, 0, 0.12], 0.010)
-    b.move(LOOK, 0.020, v_end=0.002)  # return
+    b.move(LOOK, 0.020, v_end=0.002 if not pause else 0.0)  # return
+    b.hold(pause)
     b.marks["stage1"] = b.t  # back at the look pose: stage 1 departs from here
     b.move(target + [0, 0, 0.10], 0.015, v_end=0.004, dyaw=np.deg2rad(30))  # carry, slowing over the target
     b.marks["pre_place"] = b.t  # the placing descent starts here
@@ -102,6 +106,15 @@ def test_synthetic_pick_and_place_boundaries_within_one_step():
     assert a1 == seg.stage_bounds[0]
     assert abs(e1 - (m["pre_place"] - 1)) <= 1  # the placing descent before the release is not
     assert set(seg.stage_bounds) <= set(seg.keyframes) and all(e + 1 in seg.keyframes for _, e in seg.reach)
+
+
+def test_pauses_at_the_look_pose_end_where_the_next_stage_departs():
+    ee, width, m = _pick_and_place(pause=6)
+    for e, w in [(ee, width), _noisy(ee, width, np.random.default_rng(0))]:
+        seg = detect(e, w)
+        assert abs(seg.reach[0][0] - m["start"]) <= 1
+        assert len(seg.stage_bounds) == 1 and abs(seg.stage_bounds[0] - m["stage1"]) <= 1
+        assert abs(seg.reach[0][1] - (m["grasp"] - 1)) <= 1 and abs(seg.reach[1][1] - (m["pre_place"] - 1)) <= 1
 
 
 def test_pose_noise_below_threshold_adds_no_keyframes():

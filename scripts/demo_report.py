@@ -1,0 +1,98 @@
+"""Measure the demo pipeline per task and write results/demos/<task>.json and results/demos/report.md.
+
+    .venv/bin/python scripts/demo_report.py [--task T ...] [--n 100] [--relative 20]
+
+Per task: records the N-demo set from the ID region (timed: the ≤ 15 min goal is for N = 100) and
+derives the 2- and 10-demo sets from it (their first demos; identical to recording them), replays
+the 2-demo set with ManiSkill's own tool, executes the recorded relative EE actions of the first
+``--relative`` demos through the controller, and reports the set's size. Resumable: a task whose
+JSON names the current revision is skipped. Refuses a dirty tasks/ or bench/ (numbers name code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def git(*args: str) -> str:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+
+
+def main() -> int:
+    from bench.cli import _quiet_maniskill
+
+    _quiet_maniskill()
+    import tasks
+    from bench.demos import check_demo_file, execute_relative, record_demo_set
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--task", action="append")
+    ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--relative", type=int, default=20)
+    args = ap.parse_args()
+    if any(line[:2] != "??" for line in git("status", "--porcelain", "--", "tasks", "bench").splitlines()):
+        print("error: tasks/ or bench/ have uncommitted changes; commit first so results name their code", file=sys.stderr)
+        return 2
+    rev = git("rev-parse", "--short", "HEAD")
+    out_dir = ROOT / "results" / "demos"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for task in args.task or list(tasks.TASKS):
+        path = out_dir / f"{task}.json"
+        if path.exists() and json.loads(path.read_text()).get("git_rev") == rev:
+            continue
+        t0 = time.time()
+        big = record_demo_set(task, args.n, "id", seed=0)
+        record_s = big.meta["wall_s"] if "derived_from" not in big.meta else None
+        sets = {n: record_demo_set(task, n, "id", seed=0) for n in (2, 10) if n < args.n}
+        check_demo_file(big.h5)
+        r = subprocess.run([sys.executable, "-m", "mani_skill.trajectory.replay_trajectory", "--traj-path", str(sets[2].h5),
+                            "--use-first-env-state"], capture_output=True, text=True, cwd=sets[2].path)
+        m = re.search(r"Replayed (\d+) episodes, (\d+)/(\d+)", r.stdout + r.stderr)
+        rel = [execute_relative(big, i) for i in range(min(args.relative, args.n))]
+        res = {
+            "task": task, "git_rev": rev, "n": args.n, "demo_set": big.id, "record_s": record_s,
+            "record_s_per_demo": None if record_s is None else round(record_s / args.n, 2), "attempts": big.meta["attempts"],
+            "failed_and_retried": len(big.meta["failed_seeds"]), "size_mb": big.meta["size_mb"],
+            "sets": {str(n): s.id for n, s in sets.items()},
+            "maniskill_replay_2": {"ok": int(m.group(2)) if m else None, "of": int(m.group(3)) if m else None,
+                                   "returncode": r.returncode},
+            "relative_ee": {"success": sum(x["success"] for x in rel), "of": len(rel),
+                            "max_pos_err_mm": round(1000 * max(x["max_pos_err_m"] for x in rel), 3),
+                            "max_rot_err_deg": round(max(x["max_rot_err_deg"] for x in rel), 3)},
+            "wall_s": round(time.time() - t0, 1),
+            "command": f"python scripts/demo_report.py --task {task} --n {args.n} --relative {args.relative}",
+        }
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(res, indent=1))
+        tmp.replace(path)
+        print(json.dumps(res), flush=True)
+    write_report(out_dir)
+    return 0
+
+
+def write_report(out_dir: Path) -> None:
+    rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json")) if not p.name.startswith("keyframe")]
+    lines = ["# Demo pipeline per task", "",
+             "| task | N | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | relative-EE execution | "
+             "max EE error | rev |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for d in rows:
+        rp, re_ = d["maniskill_replay_2"], d["relative_ee"]
+        rec = "-" if d["record_s"] is None else f"{d['record_s'] / 60:.1f} min"
+        lines.append(f"| {d['task']} | {d['n']} | {rec} | {d['record_s_per_demo']} | {d['attempts']} ({d['failed_and_retried']}) | "
+                     f"{d['size_mb']} | {rp['ok']}/{rp['of']} | {re_['success']}/{re_['of']} | "
+                     f"{re_['max_pos_err_mm']} mm / {re_['max_rot_err_deg']}° | {d['git_rev']} |")
+    lines += ["", "Each row: the `command` in results/demos/<task>.json, at the revision shown (2 CPU cores)."]
+    (out_dir / "report.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
