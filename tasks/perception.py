@@ -23,11 +23,24 @@ def capture(env, uid: str, rgb: bool = True) -> dict:
     u.scene.update_render(update_sensors=True, update_human_render_cameras=False)
     cam = u.scene.sensors[uid]
     cam.capture()
+    if cam.config.shader_config.shader_pack == "minimal" and not u.scene.gpu_sim_enabled:
+        # The CPU renderer's pictures as numpy, without ManiSkill's per-texture torch copies and
+        # transforms (they were half of a 384² capture's time). minimal: xyz mm + seg as int16.
+        sapien_cam = cam.camera._render_cameras[0]
+        ps = sapien_cam.get_picture("PositionSegmentation").reshape(-1, 4)
+        keep = ps[:, 2] < 0
+        sel = ps[keep]
+        out = {"points": sel[:, :3].astype(np.float32) * (_GL_TO_CV / 1000.0), "seg": sel[:, 3].astype(np.int32)}
+        if rgb:
+            color = sapien_cam.get_picture("Color")
+            out["image"] = color[..., :3]
+            out["rgb"] = color.reshape(-1, 4)[keep, :3]
+        return out
     obs = cam.get_obs(rgb=rgb, depth=False, position=True, segmentation=True)
-    pos = obs["position"][0].cpu().numpy().reshape(-1, 3).astype(np.float32) / 1000.0
+    pos = obs["position"][0].cpu().numpy().reshape(-1, 3)
     seg = obs["segmentation"][0].cpu().numpy().reshape(-1)
     keep = pos[:, 2] < 0
-    out = {"points": pos[keep] * _GL_TO_CV, "seg": seg[keep].astype(np.int32)}
+    out = {"points": pos[keep].astype(np.float32) * (_GL_TO_CV / 1000.0), "seg": seg[keep].astype(np.int32)}
     if rgb:
         img = obs["rgb"][0].cpu().numpy()
         out["image"] = img
