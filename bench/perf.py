@@ -6,6 +6,7 @@ Measures in one run, on this machine:
   download + back-projection to a camera-frame cloud), ms, after a warm-up (the first capture in a
   process compiles shaders, ≈ 6 s),
 - one global-camera RGB capture, ms,
+- one demo frame as `bench demos` records it (wrist cloud, global image and cloud, poses), ms,
 - an expert episode's wall time per task, physics only and with a wrist capture every 8 steps, and
   the ratio "steps/s with a capture every 8 steps / physics only".
 """
@@ -90,6 +91,13 @@ def main(args) -> int:
     global_capture(u)
     out["global_capture_ms"] = round(1000 * _time(lambda: global_capture(u), 30), 2)
     out["wrist_points"] = int(len(wrist_capture(u)["points"]))
+    import numpy as np
+
+    from bench.demos import capture_step
+
+    rng = np.random.default_rng(0)
+    capture_step(env, rng)
+    out["demo_frame_ms"] = round(1000 * _time(lambda: capture_step(env, rng), 20), 2)
     env.close()
     per_task = {}
     for task in args.task or list(tasks.TASKS):
@@ -109,6 +117,7 @@ def main(args) -> int:
         print(f"wrist segmented point-cloud capture: {out['wrist_capture_ms']} ms ({out['wrist_points']} points; "
               f"first capture in the process {out['first_capture_s']} s)")
         print(f"global RGB capture: {out['global_capture_ms']} ms")
+        print(f"one demo frame (bench.demos.capture_step: wrist cloud + global image/cloud + poses): {out['demo_frame_ms']} ms")
         for task, r in per_task.items():
             print(f"{task:14s} expert episode {r['expert_steps']} steps, {r['expert_wall_s']} s physics only; "
                   f"steps/s {r['steps_per_s_physics']} → {r[f'steps_per_s_capture_every_{CAPTURE_EVERY}']} with a wrist "
