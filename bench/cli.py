@@ -4,6 +4,7 @@
     bench run --task pnp_box --setting dynamic [--method M ...] [--trials N] [--seed S] [--profile smoke|quick|paper]
               [--workers W] [--stream id|workspace|ood] [--json] [--video DIR] [--results DIR]
     bench demos --task T --n N [--placement id|ood|any] [--seed S] | bench demos --check FILE
+    bench train --method M --task T [--profile smoke|quick|paper]
     bench tables [--seed 1000]
     bench plan --profile paper [--table I|II|III]
     bench protocol [--task T]
@@ -252,6 +253,30 @@ def cmd_demos(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    """Train a method on a task (recording the demos it needs first); the method caches its own
+    checkpoint under bench.contract.checkpoint_dir, which `bench run` then reuses."""
+    import tasks
+    from bench.contract import get_profile
+    from bench.evaluator import DEMO_SEED, NO_DEMOS, Job, trained_policy
+
+    try:
+        tasks.get_task(args.task)
+        profile = get_profile(args.profile)
+        (method,) = _load_methods([args.method])
+    except KeyError as e:
+        raise UsageError(str(e.args[0])) from None
+    demo_set = NO_DEMOS
+    if method.demos is not None and method.demos.n > 0:
+        from bench.demos import demo_set_id
+
+        demo_set = demo_set_id(args.task, method.demos.placement, method.demos.n, DEMO_SEED)
+    job = Job(method.spec, args.task, "id", "id", 0, 0, profile, demo_set)
+    _, _, train_s = trained_policy(job)
+    print(f"{method.name} on {args.task} (profile {profile.name}, demos {demo_set}): trained or loaded in {train_s:.1f}s")
+    return 0
+
+
 def cmd_tables(args) -> int:
     from bench.evaluator import git_revision, results_dir
     from bench.tables import write_tables
@@ -329,6 +354,11 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--force", action="store_true", help="re-record even if the set exists")
     pd.add_argument("--check", metavar="FILE", help="validate a demo .h5 file and say what is wrong")
     pd.set_defaults(func=cmd_demos)
+    ptr = sub.add_parser("train", help="train a method on a task (its checkpoint is cached for bench run)")
+    ptr.add_argument("--method", required=True)
+    ptr.add_argument("--task", required=True)
+    ptr.add_argument("--profile", default="quick")
+    ptr.set_defaults(func=cmd_train)
     pt = sub.add_parser("tables", help="regenerate the paper's tables from the records")
     pt.add_argument("--seed", type=int, default=1000, help="base seed of the records to tabulate (published: 1000)")
     pt.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")

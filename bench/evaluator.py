@@ -133,7 +133,9 @@ class Job:
 _WORKER: dict = {}  # per process: the loaded method, trained policies, and the one open env
 
 
-def _policy_for(job: Job):
+def trained_policy(job: Job):
+    """(method, policy, train seconds) for a job's method, task, profile and demo set: trained (or
+    loaded from the method's cached checkpoint) once per process."""
     from bench.registry import load_method
 
     key = (job.spec, job.task, job.profile.name, job.demo_set)
@@ -170,7 +172,7 @@ def run_job(job: Job) -> tuple[Job, dict]:
     from bench.episode import run_episode
     from bench.observations import make_observer
 
-    method, policy, _ = _policy_for(job)
+    method, policy, _ = trained_policy(job)
     env = _env_for(job)
     ctx = EpisodeContext(job.task, job.setting, job.stream, job.index, job.seed, env)
     video = None
@@ -286,7 +288,7 @@ def evaluate(methods, task: str, setting: str, *, trials: int, base_seed: int, p
     cell_of = {(c.method.spec, c.stream): c for c in cells}
     for c in cells:  # train (or load the cached checkpoint) once here, before any worker starts
         if c.jobs:
-            manifest["train_s"][c.method.name] = round(_policy_for(c.jobs[0])[2], 2)
+            manifest["train_s"][c.method.name] = round(trained_policy(c.jobs[0])[2], 2)
     n_done = 0
     with RecordWriter(path) as writer:
         if workers <= 1 or len(jobs) <= 1:
