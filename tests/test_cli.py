@@ -27,6 +27,9 @@ def _run(*args, timeout=600):
     (["run", "--task", "pnp_box", "--setting", "id", "--method", "json:dumps"], "not a method"),
     (["tables"], "no records"),
     (["plan", "--table", "IV"], "unknown table"),
+    (["train", "--method", "nope", "--task", "pnp_box"], "unknown method"),
+    (["demos", "--task", "nope"], "unknown task"),
+    (["demos", "--check", "/nonexistent.h5"], "no such file"),
 ])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(args, needle, _results_in_tmp):
     r = _run(*args)
