@@ -113,3 +113,35 @@ def test_tables_from_hand_made_records(tmp_path):
     for key in ("table1_static", "table2_dynamic", "table3_clutter"):
         assert (res / "figures" / f"{key}.png").stat().st_size > 1000
         assert (res / "tables" / f"{key}.tex").read_text().count("\\\\") > 3
+
+
+def test_methods_sharing_training_share_one_checkpoint(tmp_path, monkeypatch):
+    from bench.contract import Method, checkpoint_dir, get_profile, method_hash
+
+    monkeypatch.setenv("SID_BENCH_CACHE", str(tmp_path))
+
+    class Open(Method):
+        name, train_group = "sid-open-test", "sid-test"
+
+        def config(self):
+            return {"epochs": 10, "closed_loop": False}
+
+        def train_config(self):
+            return {"epochs": 10}
+
+    class Closed(Open):
+        name = "sid-closed-test"
+
+        def config(self):
+            return {"epochs": 10, "closed_loop": True}
+
+    class Longer(Open):
+        def train_config(self):
+            return {"epochs": 20}
+
+    p = get_profile("smoke")
+    assert checkpoint_dir(Open(), "pnp_box", "d1", p) == checkpoint_dir(Closed(), "pnp_box", "d1", p)
+    assert method_hash(Open()) != method_hash(Closed())  # their records stay apart
+    assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Longer(), "pnp_box", "d1", p)
+    assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Open(), "pnp_box", "d2", p)
+    assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Open(), "pnp_box", "d1", get_profile("paper"))
