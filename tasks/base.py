@@ -231,8 +231,11 @@ class SIDTaskEnv(BaseEnv):
             return
         obj = self.objects[key]
         obj.set_pose(pose)
-        obj.set_linear_velocity(torch.zeros(1, 3))
-        obj.set_angular_velocity(torch.zeros(1, 3))
+        self._stop(obj)
+
+    def lifted_and_grasped(self, key: str, height: float = 0.04) -> torch.Tensor:
+        """The grasp stages' check: the key's origin is above ``height`` and the gripper holds it."""
+        return (self.objects[key].pose.p[:, 2] > height) & self.agent.is_grasping(self.objects[key])
 
     # ---------------------------------------------------------------- helpers for subclasses
     def _new_object(self, key: str, build, kinematic: bool = False, color=None):
@@ -249,6 +252,16 @@ class SIDTaskEnv(BaseEnv):
     def _set_actor_pose(self, actor, xyz, yaw: float = 0.0) -> None:
         q = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         actor.set_pose(Pose.create_from_pq(torch.tensor([xyz], dtype=torch.float32), torch.tensor([q], dtype=torch.float32)))
+
+    @staticmethod
+    def _stop(actor) -> None:
+        actor.set_linear_velocity(torch.zeros(1, 3))
+        actor.set_angular_velocity(torch.zeros(1, 3))
+
+    def _place_at_rest(self, actor, xyz, yaw: float = 0.0) -> None:
+        """Pose an actor (z-yaw) and zero its velocity: how objects are placed at reset."""
+        self._set_actor_pose(actor, xyz, yaw)
+        self._stop(actor)
 
     def _look_matrix(self, look_offset) -> np.ndarray:
         x, y, z, yaw = self.look_tcp

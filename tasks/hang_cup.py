@@ -167,17 +167,14 @@ class HangCupEnv(SIDTaskEnv):
     def _place_objects(self, placement, rng) -> None:
         for key in ("mug", "rack"):
             x, y, yaw = placement.objects[key]
-            self._set_actor_pose(self.objects[key], (x, y, 1e-3), yaw)
-            self.objects[key].set_linear_velocity(torch.zeros(1, 3))
-            self.objects[key].set_angular_velocity(torch.zeros(1, 3))
+            self._place_at_rest(self.objects[key], (x, y, 1e-3), yaw)
 
     def clutter_lookalikes(self):
         return [("cylinder", (self.mug_spec.r_out, self.mug_spec.height / 2))]
 
     # -- success
     def mug_grasped(self) -> torch.Tensor:
-        lifted = self.objects["mug"].pose.p[:, 2] > 0.04
-        return lifted & self.agent.is_grasping(self.objects["mug"])
+        return self.lifted_and_grasped("mug")
 
     def peg_through_handle(self) -> bool:
         """Does the peg's axis (post to knob) cross the mug's y = 0 plane inside the handle's hole?"""

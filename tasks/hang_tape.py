@@ -155,17 +155,14 @@ class HangTapeEnv(SIDTaskEnv):
     def _place_objects(self, placement, rng) -> None:
         for key in ("tape", "hook"):
             x, y, yaw = placement.objects[key]
-            self._set_actor_pose(self.objects[key], (x, y, 1e-3), yaw)
-            self.objects[key].set_linear_velocity(torch.zeros(1, 3))
-            self.objects[key].set_angular_velocity(torch.zeros(1, 3))
+            self._place_at_rest(self.objects[key], (x, y, 1e-3), yaw)
 
     def clutter_lookalikes(self):
         return [("cylinder", (self.tape_spec.r_out, self.tape_spec.height / 2))]
 
     # -- success
     def tape_grasped(self) -> torch.Tensor:
-        lifted = self.objects["tape"].pose.p[:, 2] > 0.04
-        return lifted & self.agent.is_grasping(self.objects["tape"])
+        return self.lifted_and_grasped("tape")
 
     def peg_through_hole(self) -> bool:
         """Does the peg's axis (post to tip) cross the ring's mid-plane inside its hole?"""

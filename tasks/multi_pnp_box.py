@@ -107,7 +107,7 @@ class MultiPnPBoxEnv(SIDTaskEnv):
         return inside_box(self.object_pose("box"), p, self.box_spec) and not self.is_grasped(key)
 
     def picked(self, key: str) -> torch.Tensor:
-        return (self.objects[key].pose.p[:, 2] > 0.04) & self.agent.is_grasping(self.objects[key])
+        return self.lifted_and_grasped(key)
 
     def stage_checks(self) -> list[torch.Tensor]:
         opened = self.box_open()

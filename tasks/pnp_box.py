@@ -134,8 +134,7 @@ class PnPBoxEnv(SIDTaskEnv):
         return torch.tensor([ok], device=self.device)
 
     def object_picked(self, key: str = "object") -> torch.Tensor:
-        lifted = self.objects[key].pose.p[:, 2] > 0.04
-        return lifted & self.agent.is_grasping(self.objects[key])
+        return self.lifted_and_grasped(key)
 
     def stage_checks(self) -> list[torch.Tensor]:
         return [self.box_open(), self.object_picked(), self.object_in_box() & self.box_open()]

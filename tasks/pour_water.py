@@ -235,18 +235,12 @@ class PourWaterEnv(SIDTaskEnv):
 
     def _place_objects(self, placement, rng) -> None:
         tx, ty, tyaw = placement.objects["teapot"]
-        self._set_actor_pose(self.objects["teapot"], (tx, ty, 1e-3), tyaw)
+        self._place_at_rest(self.objects["teapot"], (tx, ty, 1e-3), tyaw)
         cx, cy, cyaw = placement.objects["cup"]
-        self._set_actor_pose(self.objects["cup"], (cx, cy, 1e-3), cyaw)
+        self._place_at_rest(self.objects["cup"], (cx, cy, 1e-3), cyaw)
         c, s = np.cos(tyaw), np.sin(tyaw)
         for p, ball in zip(self.water_local, self.water, strict=True):
-            xyz = (tx + c * p[0] - s * p[1], ty + s * p[0] + c * p[1], 1e-3 + p[2])
-            self._set_actor_pose(ball, xyz)
-            ball.set_linear_velocity(torch.zeros(1, 3))
-            ball.set_angular_velocity(torch.zeros(1, 3))
-        for key in ("teapot", "cup"):
-            self.objects[key].set_linear_velocity(torch.zeros(1, 3))
-            self.objects[key].set_angular_velocity(torch.zeros(1, 3))
+            self._place_at_rest(ball, (tx + c * p[0] - s * p[1], ty + s * p[0] + c * p[1], 1e-3 + p[2]))
 
     def clutter_lookalikes(self):
         cs = self.cup_spec
@@ -285,13 +279,11 @@ class PourWaterEnv(SIDTaskEnv):
                 continue
             q = D[:3, :3] @ p + D[:3, 3]
             ball.set_pose(sapien.Pose(p=q.astype(np.float32)))
-            ball.set_linear_velocity(torch.zeros(1, 3))
-            ball.set_angular_velocity(torch.zeros(1, 3))
+            self._stop(ball)
 
     # -- success
     def teapot_grasped(self) -> torch.Tensor:
-        lifted = self.objects["teapot"].pose.p[:, 2] > 0.04 + 1e-3  # it rests at z = 1 mm
-        return lifted & self.agent.is_grasping(self.objects["teapot"])
+        return self.lifted_and_grasped("teapot", 0.04 + 1e-3)  # it rests at z = 1 mm
 
     def poured(self) -> torch.Tensor:
         frac = float(self.water_in_cup().mean())
