@@ -205,6 +205,11 @@ class CellRun:
     jobs: list[Job] = field(default_factory=list)  # the episodes not yet recorded
     trials: int = 0
 
+    def key(self, task: str, setting: str, index: int, base_seed: int) -> tuple:
+        """The record key (bench.records.KEY_FIELDS order) of this cell's episode ``index``."""
+        seed = episode_seed(task, setting, self.stream, index, base_seed)
+        return (self.method.name, task, setting, self.stream, index, seed, self.method_hash, self.env_hash, self.demo_set)
+
 
 def run_dir_for(results: Path, task: str, setting: str, base_seed: int, profile: Profile) -> Path:
     return results / "runs" / f"{task}_{setting}_seed{base_seed}_{profile.name}"
@@ -242,10 +247,9 @@ def plan_cells(methods, task: str, setting: str, trials: int, base_seed: int, pr
         for stream in streams_for(m, setting):
             cell = CellRun(m, stream, method_hash(m), env_hash(task, setting, stream, max_steps), demo_set, trials=trials)
             for i in range(trials):
-                seed = episode_seed(task, setting, stream, i, base_seed)
-                key = (m.name, task, setting, stream, i, seed, cell.method_hash, cell.env_hash, cell.demo_set)
+                key = cell.key(task, setting, i, base_seed)
                 if key not in done:
-                    cell.jobs.append(Job(m.spec, task, setting, stream, i, seed, profile, cell.demo_set, max_steps, video_dir))
+                    cell.jobs.append(Job(m.spec, task, setting, stream, i, key[5], profile, cell.demo_set, max_steps, video_dir))
             cells.append(cell)
     return cells
 
@@ -317,7 +321,6 @@ def evaluate(methods, task: str, setting: str, *, trials: int, base_seed: int, p
 
 def cell_records(path: Path, cell: CellRun, task: str, setting: str, trials: int, base_seed: int) -> list[dict]:
     """The records of a cell's trials 0..trials-1 (this run's and earlier ones'), in trial order."""
-    want = {(cell.method.name, task, setting, cell.stream, i, episode_seed(task, setting, cell.stream, i, base_seed),
-             cell.method_hash, cell.env_hash, cell.demo_set) for i in range(trials)}
+    want = {cell.key(task, setting, i, base_seed) for i in range(trials)}
     recs = {record_key(r): r for r in read_records(path).records if record_key(r) in want}
     return sorted(recs.values(), key=lambda r: r["trial"])
