@@ -78,7 +78,7 @@ def _load_methods(names: list[str]):
 def cmd_run(args) -> int:
     import tasks
     from bench.contract import get_profile
-    from bench.evaluator import EvaluationError, cell_records, default_methods, evaluate, results_dir
+    from bench.evaluator import EvaluationError, cell_records, default_methods, evaluate, results_dir, streams_for
     from bench.renderer_check import RendererUnavailable, check_renderer
     from tasks.settings import get_setting
 
@@ -104,8 +104,6 @@ def cmd_run(args) -> int:
         check_renderer()
     except RendererUnavailable as e:
         raise UsageError(str(e)) from None
-    from bench.evaluator import streams_for
-
     try:
         rule = "; ".join(f"{m.name} @{', @'.join(streams_for(m, args.setting))}" for m in methods)
     except EvaluationError as e:
