@@ -74,13 +74,14 @@ class DemoSet:
 
 
 def code_version() -> str:
-    """The git tree hash of tasks/ (the scenes and the expert) and of this module, or the package
-    version outside a git checkout."""
+    """The git tree hash of tasks/ (the scenes and the expert), of this module and of
+    bench/observations.py (what a step captures), or the package version outside a git checkout."""
     repo = Path(__file__).resolve().parents[1]
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD:tasks", "HEAD:bench/demos.py"], cwd=repo, capture_output=True,
+        paths = ["tasks", "bench/demos.py", "bench/observations.py"]
+        out = subprocess.run(["git", "rev-parse", *(f"HEAD:{p}" for p in paths)], cwd=repo, capture_output=True,
                              text=True, timeout=10)
-        st = subprocess.run(["git", "status", "--porcelain", "--", "tasks", "bench/demos.py"], cwd=repo, capture_output=True,
+        st = subprocess.run(["git", "status", "--porcelain", "--", *paths], cwd=repo, capture_output=True,
                             text=True, timeout=10)
         if out.returncode == 0:
             dirty = any(line[:2] != "??" for line in st.stdout.splitlines())

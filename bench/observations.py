@@ -8,7 +8,14 @@ CPU bottleneck; DESIGN.md §3).
   a label per point (index into ``labels`` = the task's object keys, then ``gripper``; points of
   neither are dropped), which key is grasped, and the hand–eye transform T^{ee}_c. Segmentation
   is the renderer's ground truth (perception mode ``oracle-seg``); corrupted modes are a method's
-  own business (DESIGN.md §7).
+  own business (DESIGN.md §7). In ``clutter`` the distractors' points come separately
+  (``distractor_points``, ``distractor_label`` = index into the active distractors,
+  ``distractor_lookalike``: which of them have a target's size), for a segmentation-corruption
+  model that confuses a target with a look-alike.
+- ``object_poses``: ground-truth T^c_obj of every object key and of every active distractor in
+  the wrist camera's frame, and the camera's intrinsics. Privileged: the stand-in a pose
+  estimator (e.g. SID's ``noisy-oracle``, DESIGN.md §7) reads, adding its declared noise model;
+  a method using it says so in its ``perception`` mode.
 - ``wrist_rgb``: the wrist camera's RGB image.
 - ``global_rgb`` / ``global_cloud``: the fixed global camera's RGB image / its point cloud in the
   world frame, cropped to the workspace above the table.
@@ -47,8 +54,29 @@ def observe_wrist_cloud(env, raw) -> dict:
         label[np.isin(cap["seg"], ids)] = i
     keep = label >= 0
     grasped = next((k for k in u.object_keys if u.is_grasped(k)), None)
-    return {"points": cap["points"][keep], "rgb": cap["rgb"][keep], "label": label[keep], "labels": labels,
-            "grasped": grasped, "T_ee_c": hand_eye(env).astype(np.float32)}
+    out = {"points": cap["points"][keep], "rgb": cap["rgb"][keep], "label": label[keep], "labels": labels,
+           "grasped": grasped, "T_ee_c": hand_eye(env).astype(np.float32)}
+    if u.clutter:
+        ids = u.distractor_segmentation_ids()
+        d_label = np.full(len(cap["seg"]), -1, dtype=np.int16)
+        for i, sid in enumerate(ids):
+            d_label[cap["seg"] == sid] = i
+        d_keep = d_label >= 0
+        out["distractor_points"], out["distractor_label"] = cap["points"][d_keep], d_label[d_keep]
+        n_look = len(u.clutter_lookalikes())  # the first distractors are the targets' look-alikes
+        out["distractor_lookalike"] = np.array([i < n_look for i in u.active_distractors], bool)
+    return out
+
+
+def observe_object_poses(env, raw) -> dict:
+    from tasks.geometry import pose_to_matrix
+    from tasks.perception import intrinsic, object_in_camera
+
+    u = env.unwrapped
+    E = extrinsic_cv(env, WRIST)
+    return {"objects": {k: object_in_camera(env, k) for k in u.object_keys},
+            "distractors": [E @ pose_to_matrix(u.distractors[i].pose) for i in u.active_distractors] if u.clutter else [],
+            "K": intrinsic(env, WRIST)}
 
 
 def observe_wrist_rgb(env, raw) -> np.ndarray:
@@ -81,6 +109,7 @@ OBSERVATIONS: dict[str, Callable] = {
     "proprio": observe_proprio,
     "wrist_cloud": observe_wrist_cloud,
     "wrist_rgb": observe_wrist_rgb,
+    "object_poses": observe_object_poses,
     "global_rgb": observe_global_rgb,
     "global_cloud": observe_global_cloud,
 }
