@@ -1,0 +1,92 @@
+"""SID's configuration: every value of the method in one place (LeRobot's ``configuration_*`` style).
+
+The paper (``sid-paper.tex`` §III, Appendix B) fixes the structure but gives almost no numbers: it
+names σ_p, σ_r, η(d) ∝ d clipped, α, ε_field, ε_term, ε_ID, ε_pose, H, the 2 → 100 trajectory
+count, a decaying ID schedule and a disjoint outer OOD range. Every other value below is ours,
+chosen for this benchmark's geometry (20 Hz control, a wrist camera 10–50 cm from its targets,
+``pd_ee_pose`` steps of ≤ 15 mm) and for training on 2 CPU cores; each says why. Values marked
+``# CPU budget`` are smaller than we would use on a GPU. Tune only on base seed 0 (DESIGN.md §6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass(frozen=True)
+class SIDConfig:
+    # ---------------------------------------------------------------- motion field (§III-B)
+    # Normalised SE(3) distance: 5 cm of position weighs like 20° of rotation. A 5 cm / 20° error is
+    # about what the ID region's ±5 cm / ±10° spread puts between two demos' approach states.
+    sigma_p: float = 0.05
+    sigma_r: float = 0.35
+    # η(d) = min(eta_gain·d, eta_max) in σ units: gain 0.5 halves the distance to x* per step; the cap
+    # bounds one sliding step to 0.3 σ = 15 mm / 6°, the expert's transit speed (tasks/expert.py).
+    eta_gain: float = 0.5
+    eta_max: float = 0.3
+    alpha: float = 1.0  # step size on the predicted step (the paper's α); the field already holds η
+    # Stop sliding when ‖f‖ (σ-normalised) < ε_field: with eta_gain 0.5 that is d(x, x*) < 0.24 σ,
+    # 12 mm / 5° from the nearest demo approach state, well inside the policy's ID augmentation range
+    # (4 cm / 15°). It must sit above the field norm the pose noise alone causes: the noisy oracle's
+    # 3 mm / 2° per axis is d ≈ 0.2 σ, ‖f‖ ≈ 0.1, so a smaller ε_field would slide until the cap.
+    eps_field: float = 0.12
+    field_step_cap: int = 120  # sliding steps per field call before giving up (≈ 6 s at 20 Hz)
+    field_hidden: int = 256
+    field_layers: int = 3
+    field_samples: int = 200_000  # poses drawn uniformly in Ω (regression set, §III-B)
+    field_train_steps: int = 4000
+    field_batch: int = 1024
+    field_lr: float = 1e-3
+    # Ω: a box around the demos' approach states and the start views of the task's OOD region
+    # (sampled from the env's own OOD placements at the look pose), widened by these margins.
+    omega_margin_p: float = 0.04
+    omega_margin_r: float = 0.26  # 15°
+    omega_ood_views: int = 40  # OOD resets sampled to find the start views Ω must cover
+
+    # ---------------------------------------------------------------- augmentation (§III-C, App. B)
+    n_aug_trajectories: int = 100  # the paper: 2 demos → 100 trajectories
+    # ID range of the EE perturbation ‖Δp‖ ≤ 4 cm, angle ≤ 15°, decaying (cosine) to zero at the end
+    # of each approach segment; larger than the gap between two ID placements' views after sliding.
+    id_max_trans: float = 0.04
+    id_max_rot: float = 0.26
+    id_schedule: str = "cosine"
+    # OOD negatives: 1.5–3 × the ID range (6–12 cm, 22–45°), per frame along whole trajectories.
+    ood_outer: tuple[float, float] = (1.5, 3.0)
+
+    # ---------------------------------------------------------------- policy (§III-D)
+    n_target_points: int = 128  # per sample, of the stage's target segment   # CPU budget
+    n_hand_points: int = 32  # of the gripper, and as many of a grasped object  # CPU budget
+    horizon: int = 16  # H, action chunk (DP / ACT use 16–100; 16 = 0.8 s at 20 Hz)
+    n_exec: int = 8  # chunk steps executed before the next query (closed loop re-checks p_ID then)
+    point_dims: tuple[int, ...] = (64, 128, 256)  # PointNet per-point MLP (as DP3's encoder)
+    task_embed: int = 32
+    velocity_hidden: int = 512
+    velocity_layers: int = 3
+    flow_steps: int = 10  # Euler steps from τ = 0 to 1 at inference
+    train_steps: int = 4000  # CPU budget (paper profile; × profile.train_scale)
+    batch: int = 96  # CPU budget
+    ood_batch: int = 64
+    lr: float = 3e-4
+    weight_decay: float = 1e-6
+
+    # ---------------------------------------------------------------- inference (§III-E, Alg. 1–2)
+    eps_term: float = 0.5  # termination dimension is trained on {0, 1}
+    eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
+    eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
+    max_recoveries: int = 3  # per stage (DESIGN.md §7)
+    look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
+    look_turn: float = 0.10  # rad / step
+
+    # ---------------------------------------------------------------- perception (DESIGN.md §7)
+    perception: str = "noisy-oracle"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def train_dict(self) -> dict:
+        """The part that defines training (SID-open and SID-closed share it, and one checkpoint)."""
+        d = self.to_dict()
+        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "eps_id", "eps_pose",
+                  "max_recoveries", "look_speed", "look_turn", "perception"):
+            d.pop(k)
+        return d

@@ -1,0 +1,223 @@
+"""SID's training data from a demo set: per-stage segments found by the keyframe heuristic, and
+batches of egocentrically augmented samples drawn on the fly (paper §III-C, Appendix B).
+
+A *frame* is one demo step inside a stage's policy segment [reach start, the stage's termination
+step] (the return to the look pose after it is the pipeline's, not the policy's). Its observation
+is the stage target's segment and the hand's (gripper, and a grasped object) in the camera frame,
+and the gripper width; its action chunk is the next H relative EE motions (xyz + rot6d), gripper
+commands and termination flags within the segment, padded past its end.
+
+Augmented trajectories: ``n_aug`` per (demo, stage), each one ID perturbation ξ drawn once and
+decayed over the stage's approach segment (identity from its end on), so a frame t of trajectory j
+gets T_aug(t) = pert(s(t)·ξ_j) and its chunk a_aug = T_aug(t+i)⁻¹ a_{t+i} T_aug(t+i+1). OOD
+negatives for the ID head: an independent outer-range perturbation per frame, anywhere along the
+segments (approach and after contact alike), whenever the target is not held.
+
+Only the target's points move (reprojection, frustum-culled); the hand's stay. Culled points are
+masked out, and the encoder max-pools over valid points only, which equals resampling the
+survivors to a fixed count (a max over a set ignores duplicates).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import h5py
+import numpy as np
+
+from bench.keyframes import detect
+from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee_perturbation, frustum_mask
+from tasks.geometry import inv, rot6d
+
+ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
+
+
+class SIDDataError(Exception):
+    pass
+
+
+@dataclass
+class StageSegment:
+    demo: int
+    stage: int
+    start: int  # first step of the stage's reaching
+    reach_end: int  # last step of the reaching (approach) segment
+    end: int  # the stage's termination step
+
+
+@dataclass
+class Frames:
+    """All demo frames of all policy segments, flattened; arrays indexed by frame."""
+
+    target: np.ndarray  # (F, P, 3) float32, target segment (P resampled points), zeros where absent
+    target_ok: np.ndarray  # (F,) bool: the target is visible and not held
+    hand: np.ndarray  # (F, 2, P, 3): gripper points, grasped object's points
+    hand_ok: np.ndarray  # (F, 2) bool
+    width: np.ndarray  # (F,)
+    task: np.ndarray  # (F,) stage index (= task key index)
+    t: np.ndarray  # (F,) step within its demo
+    seg: np.ndarray  # (F,) index into segments
+    segments: list[StageSegment]
+    actions: list[np.ndarray]  # per demo (T, 4, 4) float64 relative EE actions
+    grip_cmd: list[np.ndarray]  # per demo (T,)
+    T_ee_c: list[np.ndarray]  # per demo (4, 4)
+    obj_in_cam: list[np.ndarray]  # per demo (T, K, 4, 4)
+    first_counts: list[np.ndarray]  # per demo (S,) pixel counts of each segment at the first frame
+    labels: list[str]
+    stage_keys: list[str]  # object key per stage
+
+
+def load_frames(h5_path, stage_keys: list[str]) -> Frames:
+    """Read a demo set's trajectories and cut them into stage segments with the keyframe heuristic."""
+    target, target_ok, hand, hand_ok, width, task, tt, segi = [], [], [], [], [], [], [], []
+    segments, actions, grip_cmd, T_ee_c, obj_in_cam, first_counts = [], [], [], [], [], []
+    labels: list[str] = []
+    with h5py.File(h5_path, "r") as f:
+        names = sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1]))
+        if not names:
+            raise SIDDataError(f"{h5_path}: no trajectories")
+        for d, name in enumerate(names):
+            g = f[name]["sid_bench"]
+            labels = json.loads(g["wrist"].attrs["labels"])
+            pts = g["wrist/points"][:].astype(np.float32)
+            count = g["wrist/count"][:]
+            grasped = g["wrist/grasped"][:]
+            ee = g["ee_pose"][:].astype(np.float64)
+            w = g["gripper_width"][:].astype(np.float64)
+            term = np.flatnonzero(g["terminate"][:])
+            seg = detect(ee, w)
+            n_st = len(stage_keys)
+            if len(seg.reach) != n_st or len(term) != n_st:
+                raise SIDDataError(f"{name}: the keyframe heuristic found {len(seg.reach)} stages and the demo has "
+                                   f"{len(term)} termination flags; the task has {n_st}")
+            actions.append(g["rel_action"][:].astype(np.float64))
+            grip_cmd.append(g["gripper_cmd"][:].astype(np.float64))
+            T_ee_c.append(g["T_ee_c"][:].astype(np.float64))
+            obj_in_cam.append(g["obj_in_cam"][:].astype(np.float64))
+            first_counts.append(count[0].copy())
+            g_idx = labels.index("gripper")
+            for s, key in enumerate(stage_keys):
+                a, r = seg.reach[s]
+                e = int(term[s])
+                if not a <= r <= e:
+                    raise SIDDataError(f"{name} stage {s}: reach [{a}, {r}] does not end before termination at {e}")
+                segments.append(StageSegment(d, s, int(a), int(r), e))
+                k = labels.index(key)
+                for t in range(a, e + 1):
+                    held = int(grasped[t])
+                    target.append(pts[t, k])
+                    target_ok.append(count[t, k] > 0 and held != k)
+                    other = pts[t, held] if held >= 0 else np.zeros_like(pts[t, g_idx])
+                    hand.append(np.stack([pts[t, g_idx], other]))
+                    hand_ok.append([count[t, g_idx] > 0, held >= 0])
+                    width.append(w[t])
+                    task.append(s)
+                    tt.append(t)
+                    segi.append(len(segments) - 1)
+    return Frames(np.stack(target), np.array(target_ok), np.stack(hand), np.array(hand_ok, bool),
+                  np.array(width, np.float32), np.array(task, np.int64), np.array(tt), np.array(segi),
+                  segments, actions, grip_cmd, T_ee_c, obj_in_cam, first_counts, labels, list(stage_keys))
+
+
+def encode_actions(rel: np.ndarray, grip: np.ndarray, term: np.ndarray) -> np.ndarray:
+    """(…, 4, 4) relative motions + gripper + termination → (…, 11)."""
+    return np.concatenate([rel[..., :3, 3], rot6d(rel[..., :3, :3]), grip[..., None], term[..., None]], axis=-1)
+
+
+def decay(t: np.ndarray, start: np.ndarray, reach_end: np.ndarray, schedule: str = "cosine") -> np.ndarray:
+    """Perturbation scale s(t): 1 at the segment's first frame, 0 at its reach end and after."""
+    n = np.maximum(reach_end - start, 1)
+    u = np.clip((t - start) / n, 0.0, 1.0)
+    return 0.5 * (1.0 + np.cos(np.pi * u)) if schedule == "cosine" else 1.0 - u
+
+
+class Augmenter:
+    """Draws training batches (see the module docstring); all randomness from ``rng``."""
+
+    def __init__(self, frames: Frames, cfg, K: np.ndarray, image_size: int, near: float, far: float,
+                 rng: np.random.Generator):
+        self.f, self.cfg, self.K, self.size, self.near, self.far, self.rng = frames, cfg, K, image_size, near, far, rng
+        n_seg = len(frames.segments)
+        # one ID perturbation per augmented trajectory and stage segment; trajectory 0 is the demo itself
+        per_demo = max(1, cfg.n_aug_trajectories // max(1, len({s.demo for s in frames.segments})))
+        self.xi = _sample_scaled(n_seg * per_demo, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng).reshape(n_seg, per_demo, 6)
+        self.xi = np.concatenate([np.zeros((n_seg, 1, 6)), self.xi], axis=1)
+        # action chunks of every frame, unperturbed, with their padding mask (past the segment's end)
+        H = cfg.horizon
+        self.chunk_t = np.zeros((len(frames.t), H + 1), np.int64)
+        self.pad = np.zeros((len(frames.t), H), bool)
+        for i, (t, s) in enumerate(zip(frames.t, frames.seg, strict=True)):
+            e = frames.segments[s].end
+            idx = t + np.arange(H + 1)
+            self.pad[i] = idx[:H] > e
+            self.chunk_t[i] = np.minimum(idx, e)
+
+    def _perturb(self, rows: np.ndarray, scale: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        return _perturbation(scale[..., None] * xi[:, None, :])
+
+    def id_batch(self, B: int) -> dict:
+        f, cfg, rng = self.f, self.cfg, self.rng
+        rows = rng.integers(len(f.t), size=B)
+        traj = rng.integers(self.xi.shape[1], size=B)
+        segs = [f.segments[s] for s in f.seg[rows]]
+        start = np.array([s.start for s in segs])
+        rend = np.array([s.reach_end for s in segs])
+        xi = self.xi[f.seg[rows], traj]
+        steps = self.chunk_t[rows]  # (B, H+1) demo steps of the chunk (clamped at the segment end)
+        T_aug = self._perturb(rows, decay(steps, start[:, None], rend[:, None], cfg.id_schedule), xi)  # (B, H+1, 4, 4)
+        acts = np.zeros((B, cfg.horizon, ACTION_DIM), np.float32)
+        for b in range(B):
+            d = segs[b].demo
+            st = steps[b, :cfg.horizon]
+            a = inv(T_aug[b, :-1]) @ f.actions[d][st] @ T_aug[b, 1:]
+            term = (st == segs[b].end).astype(np.float64)
+            acts[b] = encode_actions(a, f.grip_cmd[d][st], term)
+        pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs])
+        return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
+                "pad": self.pad[rows], "rows": rows, "T_aug": T_aug}
+
+    def ood_batch(self, B: int) -> dict:
+        f, cfg, rng = self.f, self.cfg, self.rng
+        ok = np.flatnonzero(f.target_ok)
+        rows = ok[rng.integers(len(ok), size=B)]
+        xi = _sample_scaled(B, cfg.id_max_trans, cfg.id_max_rot, cfg.ood_outer[0], cfg.ood_outer[1], rng)
+        T_aug = _perturbation(xi)
+        pts, mask = self._observation(rows, T_aug, [f.segments[s].demo for s in f.seg[rows]])
+        return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "rows": rows, "T_aug": T_aug}
+
+    def _observation(self, rows: np.ndarray, T_aug: np.ndarray, demos: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Policy input (B, N, 4) = [xyz, is_target] and validity mask (B, N) for frames ``rows``
+        seen from the EE perturbed by T_aug (B, 4, 4)."""
+        f, cfg, rng = self.f, self.cfg, self.rng
+        B, P = len(rows), f.target.shape[1]
+        nt, nh = cfg.n_target_points, cfg.n_hand_points
+        ti = rng.integers(P, size=(B, nt))
+        hi = rng.integers(P, size=(B, 2, nh))
+        tgt = np.take_along_axis(f.target[rows], ti[..., None], axis=1).astype(np.float64)
+        for b in range(B):
+            T = camera_transform_for_ee_perturbation(f.T_ee_c[demos[b]], T_aug[b])
+            tgt[b] = tgt[b] @ T[:3, :3].T + T[:3, 3]
+        t_mask = frustum_mask(tgt.reshape(-1, 3), self.K, self.size, self.size, self.near, self.far).reshape(B, nt)
+        t_mask &= f.target_ok[rows][:, None]
+        hand = np.take_along_axis(f.hand[rows], hi[..., None], axis=2).reshape(B, 2 * nh, 3)
+        h_mask = np.repeat(f.hand_ok[rows], nh, axis=1)
+        pts = np.concatenate([np.concatenate([tgt, np.ones((B, nt, 1))], -1),
+                              np.concatenate([hand, np.zeros((B, 2 * nh, 1))], -1)], axis=1).astype(np.float32)
+        return pts, np.concatenate([t_mask, h_mask], axis=1)
+
+
+def policy_input(target: np.ndarray, hand: np.ndarray, cfg, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """One live observation → (1, N, 4) points and (1, N) mask, in the training layout (target
+    resampled to n_target_points, hand to 2·n_hand_points)."""
+    nt, nh = cfg.n_target_points, cfg.n_hand_points
+    out = np.zeros((1, nt + 2 * nh, 4), np.float32)
+    mask = np.zeros((1, nt + 2 * nh), bool)
+    if len(target):
+        out[0, :nt, :3] = target[rng.integers(len(target), size=nt)]
+        out[0, :nt, 3] = 1.0
+        mask[0, :nt] = True
+    if len(hand):
+        out[0, nt:, :3] = hand[rng.integers(len(hand), size=2 * nh)]
+        mask[0, nt:] = True
+    return out, mask

@@ -1,0 +1,211 @@
+"""Canonicalisation C(o_t; ξ) in simulation (paper §III-B, Appendix B "upstream visual modules";
+DESIGN.md §7): target isolation from the renderer's segmentation, a segmentation-corruption model
+standing in for SAM3 + XMem's errors, and a pose estimator standing in for FoundationPose.
+
+Both noise models are fixed here, before any SID evaluation, and every record names the mode
+(``noisy-oracle`` or ``icp``). They were written from what the paper's real modules get wrong, not
+tuned on results:
+
+Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the episode's rng):
+- erosion of the target mask by 0–2 pixels (mask boundaries of a real segmenter are ragged);
+- with probability 0.3 a missing fragment: the target points within 1–2.5 cm of a random target
+  point are dropped (a part the mask misses);
+- stray points: 0–5 % of the target's count added from the other segments within 3 cm of it
+  (mask bleeding into neighbours);
+- confusion with a same-size distractor: a tracker that drifts onto a look-alike. A confusion starts
+  with probability 0.02 per query while a distractor of the task's look-alike kinds is in view and
+  lasts a geometric number of queries (mean 5). While confused the target segment *and* the pose
+  estimate are the distractor's.
+
+Noisy-oracle pose estimator (returns (T^c_obj or None, score)):
+- ground truth of one query ago (one-step latency; the first query of an episode sees the current);
+- the visible fraction v = n·z² / (n_ref·z_ref²) (segment pixel count normalised by depth, against
+  the object's count at the demos' first frame); score = min(1, v);
+- dropout (no pose) when v < 0.3;
+- noise: position N(0, σ_t²) per axis and a rotation of angle ~ N(0, σ_r²) about a uniform axis,
+  σ_t = 3 mm, σ_r = 2° at 30 cm and full visibility, both × (z / 0.3 m) × (1 + 2·(1 − min(1, v))).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from tasks.geometry import so3_exp
+
+ESTIMATORS = ("noisy-oracle", "icp")
+
+
+@dataclass(frozen=True)
+class CorruptionModel:
+    erosion_px: tuple[int, int] = (0, 2)
+    p_fragment: float = 0.3
+    fragment_radius: tuple[float, float] = (0.01, 0.025)
+    stray_frac: tuple[float, float] = (0.0, 0.05)
+    stray_radius: float = 0.03
+    p_confuse: float = 0.02
+    confuse_mean_len: float = 5.0
+
+
+@dataclass(frozen=True)
+class NoisyOracleModel:
+    sigma_t: float = 0.003
+    sigma_r: float = np.deg2rad(2.0)
+    z_ref: float = 0.3
+    occlusion_gain: float = 2.0
+    dropout_below: float = 0.3
+
+
+def erode_segment(points: np.ndarray, K: np.ndarray, size: int, radius: int) -> np.ndarray:
+    """Mask (N,) of the segment's points that survive eroding its pixel mask by ``radius`` pixels.
+    The points are the segment's pixels back-projected, so projecting them recovers the mask."""
+    if radius <= 0 or len(points) == 0:
+        return np.ones(len(points), bool)
+    z = np.maximum(points[:, 2], 1e-6)
+    u = np.clip((K[0, 0] * points[:, 0] / z + K[0, 2]).astype(int), 0, size - 1)
+    v = np.clip((K[1, 1] * points[:, 1] / z + K[1, 2]).astype(int), 0, size - 1)
+    mask = np.zeros((size, size), bool)
+    mask[v, u] = True
+    eroded = ndimage.binary_erosion(mask, structure=np.ones((2 * radius + 1, 2 * radius + 1), bool))
+    return eroded[v, u]
+
+
+@dataclass
+class SegmentCorruptor:
+    """The segmentation-corruption model of the module docstring; one per episode (it keeps the
+    confusion state across queries)."""
+
+    model: CorruptionModel
+    rng: np.random.Generator
+    confused_left: int = 0
+    confused_with: int | None = None
+    events: dict = field(default_factory=lambda: {"confusions": 0, "confused_queries": 0})
+
+    def __call__(self, target: np.ndarray, others: np.ndarray, lookalikes: dict[int, np.ndarray], K: np.ndarray,
+                 size: int) -> tuple[np.ndarray, int | None]:
+        """Corrupt the target segment ``target`` (N, 3). ``others``: points of the other segments
+        (M, 3); ``lookalikes``: visible look-alike distractors {index: points}. Returns the
+        corrupted segment and the distractor index it was confused with (or None)."""
+        m, rng = self.model, self.rng
+        if self.confused_left > 0 and self.confused_with not in lookalikes:
+            self.confused_left = 0
+        if self.confused_left == 0 and lookalikes and rng.random() < m.p_confuse:
+            self.confused_with = int(rng.choice(sorted(lookalikes)))
+            self.confused_left = int(rng.geometric(1.0 / m.confuse_mean_len))
+            self.events["confusions"] += 1
+        if self.confused_left > 0:
+            self.confused_left -= 1
+            self.events["confused_queries"] += 1
+            seg, which = lookalikes[self.confused_with], self.confused_with
+        else:
+            seg, which = target, None
+        seg = seg[erode_segment(seg, K, size, int(rng.integers(m.erosion_px[0], m.erosion_px[1] + 1)))]
+        if len(seg) and rng.random() < m.p_fragment:
+            c = seg[rng.integers(len(seg))]
+            seg = seg[np.linalg.norm(seg - c, axis=1) > rng.uniform(*m.fragment_radius)]
+        n_stray = int(rng.uniform(*m.stray_frac) * len(seg))
+        if n_stray and len(others) and len(seg):
+            centre = seg.mean(0)
+            near = others[np.linalg.norm(others - centre, axis=1) < np.linalg.norm(seg - centre, axis=1).max() + m.stray_radius]
+            if len(near):
+                seg = np.concatenate([seg, near[rng.integers(len(near), size=n_stray)]])
+        return seg, which
+
+
+def visible_fraction(n_points: int, depth: float, n_ref: float, z_ref: float) -> float:
+    """Pixel count normalised by depth (a surface's pixel count falls as 1/z²) against a reference view."""
+    if n_ref <= 0:
+        return 0.0
+    return float(n_points * depth**2 / (n_ref * z_ref**2))
+
+
+@dataclass
+class NoisyOraclePose:
+    """The noisy-oracle estimator of the module docstring; one per episode (it keeps the latency)."""
+
+    model: NoisyOracleModel
+    rng: np.random.Generator
+    _last: dict = field(default_factory=dict)
+
+    def __call__(self, key: str, T_true: np.ndarray, n_points: int, n_ref: float, z_ref: float) -> tuple[np.ndarray | None, float]:
+        m, rng = self.model, self.rng
+        T_seen = self._last.get(key, T_true)
+        self._last[key] = np.array(T_true, dtype=np.float64)
+        z = float(max(T_seen[2, 3], 0.05))
+        v = visible_fraction(n_points, z, n_ref, z_ref)
+        score = min(1.0, v)
+        if v < m.dropout_below:
+            return None, score
+        scale = (z / m.z_ref) * (1.0 + m.occlusion_gain * (1.0 - score))
+        T = np.array(T_seen, dtype=np.float64)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        T[:3, :3] = so3_exp(axis * rng.normal(0.0, m.sigma_r * scale)) @ T[:3, :3]
+        T[:3, 3] += rng.normal(0.0, m.sigma_t * scale, size=3)
+        return T, score
+
+
+@dataclass
+class Canonical:
+    """What canonicalisation returns for one query: the policy's input segments and the field's state."""
+
+    target: np.ndarray  # (N, 3) target-segment points, camera frame (possibly corrupted)
+    hand: np.ndarray  # (M, 3) gripper points and a grasped object's, camera frame
+    x: np.ndarray | None  # estimated T^c_obj of the stage's object (None: no pose)
+    score: float  # pose confidence
+    grasped: bool  # the stage's object is in the gripper (the field is refused)
+    confused: bool = False
+
+
+class Canonicaliser:
+    """C(o_t; ξ) for one episode: ξ = the stage's object key."""
+
+    def __init__(self, labels_ref: dict[str, tuple[float, float]], corrupt: bool, rng: np.random.Generator,
+                 perception: str = "noisy-oracle",
+                 corruption: CorruptionModel | None = None, oracle: NoisyOracleModel | None = None):
+        if perception not in ESTIMATORS:
+            raise KeyError(f"unknown perception mode {perception!r}; choose from {', '.join(ESTIMATORS)}")
+        if perception == "icp":
+            raise NotImplementedError("the icp pose estimator is not built yet (issue 5); use noisy-oracle")
+        self.refs = labels_ref  # object key → (n_ref points, z_ref) of its view in the demos' first frame
+        self.corruptor = SegmentCorruptor(corruption or CorruptionModel(), rng) if corrupt else None
+        self.oracle = NoisyOraclePose(oracle or NoisyOracleModel(), rng)
+
+    def __call__(self, obs: dict, key: str) -> Canonical:
+        wc, poses = obs["wrist_cloud"], obs["object_poses"]
+        labels = list(wc["labels"])
+        k = labels.index(key)
+        pts, lab = wc["points"], wc["label"]
+        grasped_key = wc["grasped"]
+        hand_mask = lab == labels.index("gripper")
+        if grasped_key is not None:
+            hand_mask |= lab == labels.index(grasped_key)
+        target = pts[lab == k] if grasped_key != key else np.zeros((0, 3), np.float32)
+        confused = None
+        if self.corruptor is not None and grasped_key != key:
+            others = pts[(lab != k) & ~hand_mask]
+            lookalikes = self._lookalikes(wc, poses)
+            if "distractor_points" in wc and len(wc["distractor_points"]):
+                others = np.concatenate([others, wc["distractor_points"]])
+            target, confused = self.corruptor(target, others, lookalikes, poses["K"], _image_size(poses["K"]))
+        T_true = poses["objects"][key] if confused is None else poses["distractors"][confused]
+        n_ref, z_ref = self.refs.get(key, (0.0, 0.3))
+        x, score = self.oracle(key, T_true, len(target), n_ref, z_ref)
+        return Canonical(target=target, hand=pts[hand_mask], x=x, score=score, grasped=grasped_key == key,
+                         confused=confused is not None)
+
+    def _lookalikes(self, wc: dict, poses: dict) -> dict[int, np.ndarray]:
+        if "distractor_points" not in wc:
+            return {}
+        out = {}
+        for i in np.flatnonzero(wc["distractor_lookalike"]):
+            p = wc["distractor_points"][wc["distractor_label"] == i]
+            if len(p) >= 20:
+                out[int(i)] = p
+        return out
+
+
+def _image_size(K: np.ndarray) -> int:
+    return int(round(2 * K[0, 2]))

@@ -1,0 +1,203 @@
+"""SID's inference pipelines (paper §III-E, Alg. 1 and 2; Appendix B "Stage transition").
+
+One :class:`SIDController` per episode, queried every control step with the observation; it
+returns one ``pd_ee_pose`` action (absolute EE target in the robot base) and a termination flag.
+
+- Open loop (Alg. 1), per stage: slide with the motion field until ‖f‖ < ε_field (or the step
+  cap), then run the policy until its termination dimension exceeds ε_term.
+- Closed loop (Alg. 2), per policy query: if p_ID > ε_ID run the policy's chunk; else estimate the
+  pose, and if its score > ε_pose slide with the field until ‖f‖ < ε_field, else Recovery (move to
+  the episode's start look pose) — at most ``max_recoveries`` per stage, after which the field runs
+  on whatever pose there is, or the policy when there is none.
+- Between stages the robot returns to the start look pose T_init and the keys advance.
+
+The field is refused for a grasped object key: control goes to the policy. Policy chunks are
+relative EE motions, each executed against the EE pose measured when it is applied (as recorded).
+A pure decision function :func:`route` holds Alg. 2's branch logic (tested on its own).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sid.motion_field import camera_motion_for, ee_motion_for
+from sid.se3 import apply_twist
+from tasks.geometry import ee_pose_action, rot6d_to_matrix, so3_exp, so3_log
+
+GRIPPER_OPEN = 1.0
+
+
+def route(p_id: float, pose_ok: bool, score: float, grasped: bool, cfg, recoveries: int, slid: bool = False) -> str:
+    """Alg. 2's branch for one decision: ``policy``, ``field`` or ``recovery``. ``slid``: the field
+    has just converged here; sliding again would not move, so the policy runs (Alg. 2 would loop)."""
+    if p_id > cfg.eps_id or grasped or slid:
+        return "policy"
+    if pose_ok and score > cfg.eps_pose:
+        return "field"
+    if recoveries < cfg.max_recoveries:
+        return "recovery"
+    return "field" if pose_ok else "policy"
+
+
+def step_toward(T: np.ndarray, T_goal: np.ndarray, max_trans: float, max_rot: float) -> tuple[np.ndarray, bool]:
+    """One bounded step of the EE from T toward T_goal (straight line, geodesic rotation)."""
+    dp = T_goal[:3, 3] - T[:3, 3]
+    w = so3_log(T_goal[:3, :3] @ T[:3, :3].T)
+    n, a = np.linalg.norm(dp), np.linalg.norm(w)
+    s = min(1.0, max_trans / max(n, 1e-9), max_rot / max(a, 1e-9))
+    out = np.eye(4)
+    out[:3, 3] = T[:3, 3] + s * dp
+    out[:3, :3] = so3_exp(s * w) @ T[:3, :3]
+    return out, s >= 1.0
+
+
+@dataclass
+class Stats:
+    field_steps: int = 0
+    policy_queries: int = 0
+    recoveries: int = 0
+    pose_dropouts: int = 0
+    field_calls: int = 0
+    field_capped: int = 0
+    stages_terminated: int = 0
+    routes: dict = field(default_factory=lambda: {"policy": 0, "field": 0, "recovery": 0})
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class SIDController:
+    """The per-episode state machine of both pipelines (see the module docstring).
+
+    ``canon(obs, key) -> Canonical``; ``field(x, k) -> σ-normalised step (6,)``;
+    ``policy(canonical, width, stage) -> (chunk (H, 11) unnormalised, p_ID)``."""
+
+    def __init__(self, cfg, closed: bool, stage_keys: list[str], canon: Callable, field_fn: Callable,
+                 policy_fn: Callable, id_fn: Callable):
+        self.cfg, self.closed, self.keys = cfg, closed, stage_keys
+        self.canon, self.field_fn, self.policy_fn, self.id_fn = canon, field_fn, policy_fn, id_fn
+        self.stage = 0
+        self.mode = "start"  # start | field | policy | return | recovery | done
+        self.T_init: np.ndarray | None = None
+        self.queue: list[np.ndarray] = []
+        self.grip = GRIPPER_OPEN
+        self.stage_recoveries = 0
+        self.field_count = 0
+        self.slid = False  # the field converged at the current state and no policy step has run since
+        self.return_steps = 0
+        self.stats = Stats()
+
+    # ------------------------------------------------------------------ helpers
+    def _hold(self, ee: np.ndarray) -> np.ndarray:
+        return ee_pose_action(ee, self.grip)
+
+    def _field_action(self, c, ee: np.ndarray, T_ee_c: np.ndarray) -> tuple[np.ndarray, float]:
+        scale = np.array([self.cfg.sigma_p] * 3 + [self.cfg.sigma_r] * 3)
+        u = self.field_fn(c.x, self.stage)
+        v = u * scale
+        x_next = apply_twist(c.x, v, self.cfg.alpha)
+        T = ee_motion_for(camera_motion_for(c.x, x_next), T_ee_c)
+        self.stats.field_steps += 1
+        self.field_count += 1
+        return ee_pose_action(ee @ T, self.grip), float(np.linalg.norm(u))
+
+    def _decode(self, a: np.ndarray) -> tuple[np.ndarray, float, float]:
+        T = np.eye(4)
+        T[:3, 3] = a[:3]
+        T[:3, :3] = rot6d_to_matrix(a[3:9])
+        return T, float(a[9]), float(a[10])
+
+    def _next_stage(self) -> None:
+        self.stats.stages_terminated += 1
+        self.stage += 1
+        self.queue = []
+        self.stage_recoveries = 0
+        self.mode = "done" if self.stage >= len(self.keys) else "return"
+
+    # ------------------------------------------------------------------ the loop
+    def act(self, obs: dict) -> dict:
+        pro = obs["proprio"]
+        ee = np.asarray(pro["ee_pose"], dtype=np.float64)
+        T_ee_c = np.asarray(obs["wrist_cloud"]["T_ee_c"], dtype=np.float64)
+        if self.T_init is None:
+            self.T_init = ee.copy()
+        for _ in range(4):  # mode switches that act on this same observation
+            out = self._act(obs, ee, T_ee_c, float(pro["gripper_width"]))
+            if out is not None:
+                return out
+        return {"action": self._hold(ee), "terminate": False}
+
+    def _act(self, obs, ee, T_ee_c, width) -> dict | None:
+        cfg = self.cfg
+        if self.mode == "done":
+            return {"action": self._hold(ee), "terminate": True}
+        if self.mode in ("return", "recovery"):
+            target, arrived = step_toward(ee, self.T_init, cfg.look_speed, cfg.look_turn)
+            self.return_steps += 1
+            if (arrived and np.linalg.norm(ee[:3, 3] - self.T_init[:3, 3]) < 0.01) or self.return_steps > 100:
+                self.mode, self.return_steps, self.slid = "start", 0, False
+                return None
+            return {"action": ee_pose_action(target, self.grip), "terminate": False}
+        key = self.keys[self.stage]
+        if self.mode == "policy" and self.queue:
+            return self._pop(ee)
+        c = self.canon(obs, key)
+        if self.mode == "field":
+            if c.x is None:
+                self.stats.pose_dropouts += 1
+                self.mode = "recovery" if self.stage_recoveries < cfg.max_recoveries else "policy"
+                if self.mode == "recovery":
+                    self.stage_recoveries += 1
+                    self.stats.recoveries += 1
+                return None
+            action, norm = self._field_action(c, ee, T_ee_c)
+            if norm < cfg.eps_field or self.field_count >= cfg.field_step_cap:
+                self.stats.field_capped += int(norm >= cfg.eps_field)
+                self.mode, self.slid = "policy", True  # converged (or capped): hand over at this very state
+                return None
+            return {"action": action, "terminate": False}
+        # mode start (a new stage or after a recovery) or policy with an empty queue: decide
+        if not self.closed:
+            if self.mode == "start":
+                self.mode = "field" if (c.x is not None and not c.grasped) else "policy"
+                self.field_count = 0
+                self.stats.field_calls += int(self.mode == "field")
+                if self.mode == "field":
+                    return None
+            return self._query(c, width, ee)
+        p_id = self.id_fn(c, width, self.stage)
+        r = route(p_id, c.x is not None, c.score, c.grasped, cfg, self.stage_recoveries, self.slid)
+        self.stats.routes[r] += 1
+        if r == "policy":
+            self.mode = "policy"
+            return self._query(c, width, ee)
+        if r == "field":
+            self.mode, self.field_count = "field", 0
+            self.stats.field_calls += 1
+            return None
+        self.stage_recoveries += 1
+        self.stats.recoveries += 1
+        self.mode = "recovery"
+        return None
+
+    def _query(self, c, width: float, ee: np.ndarray) -> dict:
+        chunk = self.policy_fn(c, width, self.stage)
+        self.slid = False
+        self.stats.policy_queries += 1
+        self.queue = list(chunk[: self.cfg.n_exec])
+        return self._pop(ee)
+
+    def _pop(self, ee: np.ndarray) -> dict:
+        T, grip, term = self._decode(self.queue.pop(0))
+        self.grip = float(np.clip(grip, -1.0, 1.0))
+        action = ee_pose_action(ee @ T, self.grip)
+        if term > self.cfg.eps_term:
+            self._next_stage()
+            return {"action": action, "terminate": self.mode == "done"}
+        if not self.queue and self.closed:
+            self.mode = "start"  # re-decide at the next query (Alg. 2 checks p_ID every query)
+        return {"action": action, "terminate": False}
+

@@ -1,0 +1,180 @@
+"""Training SID from a demo set: the motion field (per stage, on Ω) and the execution policy with its
+ID head (on egocentrically augmented samples). One training serves SID-open and SID-closed.
+
+Seeds: everything derives from ``seed`` (the demo set's seed by default); the OOD start views
+that bound Ω come from the env's own OOD placements at seeds 1_000_000 + i, a range no evaluation
+stream uses (bench.seeding derives those from (task, setting, stream, i, base seed)).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from bench.dataset import Normalizer
+from sid.configuration_sid import SIDConfig
+from sid.data import Augmenter, Frames
+from sid.modeling_sid import FieldNet, SIDPolicyNet
+from sid.motion_field import field_targets, sample_domain
+from tasks.geometry import rot6d, so3_log
+
+OMEGA_SEED_BASE = 1_000_000
+
+
+@dataclass
+class Omega:
+    """The bounded pose domain Ω of one field key (camera frame): a position box and a rotation
+    range about the object's own axes around a centre rotation."""
+
+    pos_low: np.ndarray
+    pos_high: np.ndarray
+    R_center: np.ndarray
+    rot_low: np.ndarray
+    rot_high: np.ndarray
+
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        return sample_domain(n, rng, self.pos_low, self.pos_high, np.eye(3), self.rot_low, self.rot_high,
+                             self.R_center, axes_frame="object")
+
+    def to_dict(self) -> dict:
+        return {k: np.asarray(v).tolist() for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Omega:
+        return cls(**{k: np.asarray(v, dtype=np.float64) for k, v in d.items()})
+
+
+def fit_omega(states: np.ndarray, margin_p: float, margin_r: float) -> Omega:
+    """The box (with margins) around poses (N, 4, 4): positions per axis, rotations as rotation
+    vectors of R_centerᵀ R per object axis, R_center the first state's rotation."""
+    Rc = states[0, :3, :3]
+    rv = so3_log(np.einsum("ji,njk->nik", Rc, states[:, :3, :3]))
+    p = states[:, :3, 3]
+    return Omega(p.min(0) - margin_p, p.max(0) + margin_p, Rc, np.maximum(rv.min(0) - margin_r, -np.pi),
+                 np.minimum(rv.max(0) + margin_r, np.pi))
+
+
+def ood_start_views(task: str, keys: list[str], n: int) -> tuple[dict[str, np.ndarray], dict]:
+    """T^c_obj of each key at the start look pose of ``n`` OOD placements (Ω must cover them), and
+    the wrist camera's model (intrinsics, image size, clipping planes) for frustum culling."""
+    import gymnasium as gym
+
+    import tasks
+    from tasks.perception import WRIST, intrinsic, object_in_camera
+
+    env = gym.make(tasks.get_task(task).env_id, placement="ood")
+    out: dict[str, list] = {k: [] for k in keys}
+    try:
+        for i in range(n):
+            env.reset(seed=OMEGA_SEED_BASE + i)
+            for k in keys:
+                out[k].append(object_in_camera(env, k))
+        cfg = env.unwrapped.scene.sensors[WRIST].config
+        cam = {"K": intrinsic(env, WRIST).tolist(), "size": int(cfg.width), "near": float(cfg.near), "far": float(cfg.far)}
+    finally:
+        env.close()
+    return {k: np.stack(v) for k, v in out.items()}, cam
+
+
+def demo_states(frames: Frames, stage: int) -> np.ndarray:
+    """X_demo of one stage: its object's T^c_obj over the approach segments of every demo."""
+    k = frames.labels.index(frames.stage_keys[stage])
+    out = [frames.obj_in_cam[s.demo][s.start:s.reach_end + 1, k] for s in frames.segments if s.stage == stage]
+    return np.concatenate(out)
+
+
+def field_input(X: np.ndarray, omega: list[Omega], keys: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    """(p normalised to Ω's box, rot6d) of poses X (B, 4, 4) with their field keys."""
+    lo = np.stack([omega[k].pos_low for k in keys])
+    hi = np.stack([omega[k].pos_high for k in keys])
+    p = 2 * (X[:, :3, 3] - lo) / np.maximum(hi - lo, 1e-6) - 1
+    return torch.as_tensor(p, dtype=torch.float32), torch.as_tensor(rot6d(X[:, :3, :3]), dtype=torch.float32)
+
+
+def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[str], cfg: SIDConfig, steps: int,
+                rng: np.random.Generator, log=None) -> tuple[FieldNet, list]:
+    """Regress f_θ(x, k) on v*(x)/σ at poses drawn uniformly in each key's Ω (§III-B)."""
+    n_keys = len(X_demo)
+    per = max(1, cfg.field_samples // n_keys)
+    scale = np.array([cfg.sigma_p] * 3 + [cfg.sigma_r] * 3)
+    Xs, Ys, Ks = [], [], []
+    for k in range(n_keys):
+        X = omega[k].sample(per, rng)
+        X = np.concatenate([X, X_demo[k]])  # on the demos the target is exactly zero
+        v = field_targets(X, X_demo[k], cfg.sigma_p, cfg.sigma_r, cfg.eta_gain, cfg.eta_max, symmetries[k])
+        Xs.append(X)
+        Ys.append(v / scale)
+        Ks.append(np.full(len(X), k))
+    X, Y, K = np.concatenate(Xs), np.concatenate(Ys), np.concatenate(Ks)
+    p, r6 = field_input(X, omega, K)
+    Y = torch.as_tensor(Y, dtype=torch.float32)
+    K = torch.as_tensor(K)
+    net = FieldNet(n_keys, cfg.field_hidden, cfg.field_layers)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.field_lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, steps))
+    g = torch.Generator().manual_seed(int(rng.integers(2**31)))
+    curve = []
+    for step in range(steps):
+        idx = torch.randint(len(Y), (cfg.field_batch,), generator=g)
+        loss = (net(p[idx], r6[idx], K[idx]) - Y[idx]).pow(2).sum(1).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if step % 50 == 0 or step == steps - 1:
+            curve.append((step, float(loss)))
+            if log:
+                log(f"field step {step}/{steps} loss {float(loss):.5f}")
+    return net, curve
+
+
+def action_stats(aug: Augmenter, n: int = 4096) -> dict:
+    """Per-dimension mean/std of augmented action chunks (std floored at 0.01: constant dims)."""
+    b = aug.id_batch(n)
+    a = b["action"][~b["pad"]]
+    return {"action": {"mean": a.mean(0).tolist(), "std": np.maximum(a.std(0), 0.01).tolist()}}
+
+
+def _tensors(batch: dict) -> dict:
+    return {k: torch.as_tensor(v) for k, v in batch.items() if k not in ("rows", "T_aug")}
+
+
+def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed: int, log=None
+                 ) -> tuple[SIDPolicyNet, Normalizer, dict, list]:
+    """Flow matching on ID samples + the ID head on ID (label 1) vs OOD (label 0) samples."""
+    torch.manual_seed(seed)
+    stats = action_stats(aug)
+    norm = Normalizer(stats)
+    net = SIDPolicyNet(n_tasks, cfg.horizon, 11, cfg.point_dims, cfg.task_embed, cfg.velocity_hidden, cfg.velocity_layers)
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    warm = max(1, steps // 20)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
+    g = torch.Generator().manual_seed(seed)
+    bce = torch.nn.BCEWithLogitsLoss()
+    curve = []
+    t0 = time.time()
+    for step in range(steps):
+        idb, odb = _tensors(aug.id_batch(cfg.batch)), _tensors(aug.ood_batch(cfg.ood_batch))
+        cond = net.condition(idb["points"], idb["mask"], idb["width"], idb["task"])
+        flow = net.flow_loss(cond, norm.normalize("action", idb["action"]), idb["pad"], generator=g)
+        with torch.no_grad():  # the head sees the encoder's feature through a stop-gradient anyway
+            cond_ood = net.condition(odb["points"], odb["mask"], odb["width"], odb["task"])
+        logits = torch.cat([net.id_logit(cond), net.id_logit(cond_ood)])
+        labels = torch.cat([torch.ones(len(cond)), torch.zeros(len(cond_ood))])
+        head = bce(logits, labels)
+        loss = flow + head
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        if step % 50 == 0 or step == steps - 1:
+            acc = float(((logits > 0).float() == labels).float().mean())
+            curve.append((step, float(flow), float(head), acc))
+            if log:
+                log(f"policy step {step}/{steps} flow {float(flow):.4f} id {float(head):.4f} acc {acc:.3f} "
+                    f"({time.time() - t0:.0f}s)")
+    return net, norm, stats, curve

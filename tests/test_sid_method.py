@@ -1,0 +1,251 @@
+"""SID's learning and inference pieces: augmentation consistency, flow-matching integration, the
+closed-loop router, the pipeline's state machine, the perception models, and a smoke training with
+a checkpoint round trip."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from sid.configuration_sid import SIDConfig
+from sid.data import Augmenter, Frames, StageSegment
+from sid.modeling_sid import SIDPolicyNet, euler_integrate
+from sid.perception import (Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor,
+                            erode_segment)
+from sid.pipeline import SIDController, route
+from sid.reproject import perturbation_magnitude
+from tasks.geometry import inv, rot6d_to_matrix, so3_exp, transform_points
+
+K = np.array([[192.0, 0, 192.0], [0, 192.0, 192.0], [0, 0, 1]])
+
+
+def _pose(R=np.eye(3), p=(0, 0, 0)):
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T
+
+
+def _synthetic_frames(T: int = 30) -> tuple[Frames, np.ndarray, np.ndarray, np.ndarray]:
+    """One demo approaching a static world point: EE poses, T_ee_c, the point."""
+    rng = np.random.default_rng(0)
+    T_ee_c = _pose(so3_exp([0.05, -0.1, 0.02]), (0.05, 0.0, 0.02))
+    down = so3_exp([np.pi, 0.0, 0.0])  # looking down at the table
+    ee = np.stack([_pose(so3_exp(rng.normal(0, 0.05, 3)) @ down, (0.3 + 0.002 * t, 0.01 * np.sin(t / 5), 0.4 - 0.004 * t))
+                   for t in range(T + 1)])
+    obj_w = np.array([0.38, 0.0, 0.0])
+    cam = ee[:T] @ T_ee_c
+    target = np.stack([np.repeat(transform_points(inv(c), obj_w[None]), 8, axis=0) for c in cam]).astype(np.float32)
+    actions = inv(ee[:T]) @ ee[1:]
+    frames = Frames(target=target, target_ok=np.ones(T, bool), hand=np.zeros((T, 2, 8, 3), np.float32),
+                    hand_ok=np.array([[True, False]] * T), width=np.full(T, 0.08, np.float32),
+                    task=np.zeros(T, np.int64), t=np.arange(T), seg=np.zeros(T, np.int64),
+                    segments=[StageSegment(0, 0, 0, 20, T - 1)], actions=[actions], grip_cmd=[np.ones(T)],
+                    T_ee_c=[T_ee_c], obj_in_cam=[np.zeros((T, 1, 4, 4))], first_counts=[np.array([8, 8])],
+                    labels=["obj", "gripper"], stage_keys=["obj"])
+    return frames, ee, T_ee_c, obj_w
+
+
+def test_augmented_batch_is_action_observation_consistent():
+    frames, ee, T_ee_c, obj_w = _synthetic_frames()
+    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4)
+    aug = Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(1))
+    b = aug.id_batch(64)
+    for i, t in enumerate(b["rows"]):
+        T_aug = b["T_aug"][i]  # perturbations at steps t .. t+H (clamped at the segment's end)
+        # the observation is the static point seen from the camera on the perturbed EE
+        cam_aug = ee[t] @ T_aug[0] @ T_ee_c
+        seen = transform_points(inv(cam_aug), obj_w[None])[0]
+        pts, mask = b["points"][i], b["mask"][i]
+        assert mask[:8].all() and np.allclose(pts[:8, :3], seen, atol=1e-5) and (pts[:8, 3] == 1).all()
+        # executing the first augmented action from the perturbed EE lands on the next perturbed EE
+        a = b["action"][i, 0]
+        A = _pose(rot6d_to_matrix(a[3:9].astype(np.float64)), a[:3])
+        if t + 1 <= frames.segments[0].end:
+            assert np.allclose(ee[t] @ T_aug[0] @ A, ee[t + 1] @ T_aug[1], atol=1e-5)
+    # after the approach segment the decaying perturbation is the identity: the demo itself
+    late = b["rows"] > frames.segments[0].reach_end
+    assert late.any() and np.allclose(b["T_aug"][late][:, 0], np.eye(4), atol=1e-12)
+    # termination is flagged at the segment's end only, and steps past it are padding
+    end = frames.segments[0].end
+    for i, t in enumerate(b["rows"]):
+        steps = t + np.arange(cfg.horizon)
+        assert np.array_equal(b["pad"][i], steps > end)
+        assert np.array_equal(b["action"][i, :, 10] == 1.0, np.minimum(steps, end) == end)
+
+
+def test_ood_negatives_move_the_target_beyond_the_id_range():
+    frames, ee, T_ee_c, obj_w = _synthetic_frames()
+    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4)
+    aug = Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(2))
+    ob = aug.ood_batch(32)
+    assert ob["points"].shape == (32, 16, 4)
+    for i, t in enumerate(ob["rows"]):
+        T_aug = ob["T_aug"][i]
+        assert perturbation_magnitude(T_aug, cfg.id_max_trans, cfg.id_max_rot) >= cfg.ood_outer[0] - 1e-9
+        seen = transform_points(inv(ee[t] @ T_aug @ T_ee_c), obj_w[None])[0]
+        valid = ob["mask"][i, :8]
+        assert np.allclose(ob["points"][i, :8][valid, :3], seen, atol=1e-5)  # the target moved, culled if out of view
+        assert (ob["points"][i, 8:, :3] == 0).all()  # the hand's points stay
+
+
+def test_euler_integration_of_known_fields():
+    a0 = torch.randn(5, 3, 2)
+    c = torch.randn(5, 3, 2)
+    assert torch.allclose(euler_integrate(lambda a, t: c, a0, 7), a0 + c, atol=1e-6)  # constant: exact
+    out = euler_integrate(lambda a, t: -a, a0, 2000)  # dA/dτ = −A: A(1) = A(0)/e
+    assert torch.allclose(out, a0 * np.exp(-1.0), atol=1e-3)
+    # the linear path's velocity (A − A⁰) integrates to the data chunk from its base sample
+    A = torch.randn(5, 3, 2)
+    assert torch.allclose(euler_integrate(lambda a, t: A - a0, a0, 10), A, atol=1e-5)
+
+
+def test_router_takes_each_branch():
+    cfg = SIDConfig()
+    assert route(0.9, True, 0.9, False, cfg, 0) == "policy"
+    assert route(0.1, True, 0.9, False, cfg, 0) == "field"
+    assert route(0.1, True, 0.1, False, cfg, 0) == "recovery"
+    assert route(0.1, False, 0.0, False, cfg, 0) == "recovery"
+    assert route(0.1, True, 0.1, True, cfg, 0) == "policy"  # the field is refused for a grasped key
+    assert route(0.1, True, 0.9, False, cfg, 0, slid=True) == "policy"  # just converged: run the policy
+    assert route(0.1, True, 0.1, False, cfg, cfg.max_recoveries) == "field"  # recoveries spent
+    assert route(0.1, False, 0.0, False, cfg, cfg.max_recoveries) == "policy"
+
+
+class _Script:
+    """Fake perception / field / policy for the state machine."""
+
+    def __init__(self, field_norms, p_ids, terms):
+        self.field_norms, self.p_ids, self.terms = list(field_norms), list(p_ids), list(terms)
+        self.log = []
+
+    def canon(self, obs, key):
+        return Canonical(np.zeros((10, 3)), np.zeros((10, 3)), np.eye(4) @ _pose(p=(0, 0, 0.3)), 0.9, False)
+
+    def field(self, x, stage):
+        self.log.append(("field", stage))
+        n = self.field_norms.pop(0) if self.field_norms else 0.0
+        return np.array([n, 0, 0, 0, 0, 0])
+
+    def policy(self, c, width, stage):
+        self.log.append(("policy", stage))
+        chunk = np.zeros((16, 11))
+        chunk[:, 3], chunk[:, 7], chunk[:, 9] = 1.0, 1.0, 1.0  # identity rot6d, gripper open
+        if self.terms and self.terms.pop(0):
+            chunk[2, 10] = 1.0
+        return chunk
+
+    def p_id(self, c, width, stage):
+        return self.p_ids.pop(0) if self.p_ids else 0.9
+
+
+def _obs(ee):
+    return {"proprio": {"ee_pose": ee, "gripper_width": 0.08}, "wrist_cloud": {"T_ee_c": np.eye(4)}}
+
+
+def test_open_loop_slides_then_runs_the_policy_then_returns_between_stages():
+    cfg = SIDConfig()
+    s = _Script(field_norms=[1.0, 0.5, 0.01], p_ids=[], terms=[False, True, True])
+    ctrl = SIDController(cfg, False, ["a", "b"], s.canon, s.field, s.policy, s.p_id)
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    outs = [ctrl.act(_obs(ee)) for _ in range(25)]
+    kinds = [k for k, _ in s.log]
+    assert kinds[:3] == ["field"] * 3 and kinds[3] == "policy"  # field until ‖f‖ < ε_field, then the policy
+    assert ctrl.stats.stages_terminated >= 1 and ctrl.stage >= 1
+    assert ("field", 1) in s.log  # stage b starts with the field again, after the return to T_init
+    assert not any(o["terminate"] for o in outs[:10])
+
+
+def test_closed_loop_checks_p_id_at_every_query():
+    cfg = SIDConfig()
+    s = _Script(field_norms=[1.0, 0.01], p_ids=[0.1, 0.9, 0.9], terms=[False, False, True])
+    ctrl = SIDController(cfg, True, ["a"], s.canon, s.field, s.policy, s.p_id)
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    outs = [ctrl.act(_obs(ee)) for _ in range(30)]
+    assert [k for k, _ in s.log][:3] == ["field", "field", "policy"]
+    assert ctrl.stats.routes["field"] == 1 and ctrl.stats.routes["policy"] >= 2
+    assert outs[-1]["terminate"]  # the single stage terminated: the episode ends
+
+
+def test_segment_erosion_and_fragments():
+    # a flat disc facing the camera at 30 cm, one point per pixel (as a rendered segment), 25 px radius
+    u, v = np.meshgrid(np.arange(384) + 0.5, np.arange(384) + 0.5)
+    r_px = np.hypot(u - 192, v - 192).ravel()
+    inside = r_px < 25
+    P = np.column_stack([(u.ravel() - 192) / 192 * 0.3, (v.ravel() - 192) / 192 * 0.3, np.full(u.size, 0.3)])[inside]
+    keep = erode_segment(P, K, 384, 2)
+    r = r_px[inside]
+    assert keep[r < 22].all() and not keep[r > 24].any()  # the rim goes, the inside stays
+    assert erode_segment(P, K, 384, 0).all()
+    corr = SegmentCorruptor(replace(CorruptionModel(), p_fragment=1.0, p_confuse=0.0), np.random.default_rng(0))
+    out, which = corr(P, np.zeros((0, 3)), {}, K, 384)
+    assert which is None and len(out) < len(P)
+
+
+def test_confusion_switches_to_the_lookalike_and_back():
+    corr = SegmentCorruptor(replace(CorruptionModel(), p_confuse=1.0, erosion_px=(0, 0), p_fragment=0.0,
+                                    stray_frac=(0, 0)), np.random.default_rng(0))
+    target, look = np.zeros((50, 3)) + [0, 0, 0.3], np.zeros((40, 3)) + [0.1, 0, 0.3]
+    out, which = corr(target, np.zeros((0, 3)), {3: look}, K, 384)
+    assert which == 3 and np.array_equal(out, look) and corr.events["confusions"] == 1
+    out, which = corr(target, np.zeros((0, 3)), {}, K, 384)  # the look-alike left the view: back on target
+    assert which is None and np.array_equal(out, target)
+
+
+def test_noisy_oracle_latency_noise_and_dropout():
+    est = NoisyOraclePose(NoisyOracleModel(), np.random.default_rng(0))
+    T0, T1 = _pose(p=(0, 0, 0.3)), _pose(p=(0.05, 0, 0.3))
+    x0, s0 = est("k", T0, 1000, 1000, 0.3)
+    x1, _ = est("k", T1, 1000, 1000, 0.3)
+    assert np.linalg.norm(x0[:3, 3] - T0[:3, 3]) < 0.015 and s0 == pytest.approx(1.0)
+    assert np.linalg.norm(x1[:3, 3] - T0[:3, 3]) < 0.015  # one step late: still the previous pose
+    errs = [np.linalg.norm(est("k", T0, 1000, 1000, 0.3)[0][:3, 3] - T0[:3, 3]) for _ in range(300)]
+    assert 0.003 < np.mean(errs) < 0.008  # ≈ σ_t·√(8/π) = 4.8 mm at full visibility and 30 cm
+    x, s = est("k", T0, 200, 1000, 0.3)
+    assert x is None and s == pytest.approx(0.2)  # below 30 % visible: no pose
+
+
+def test_policy_net_shapes_and_id_head_stop_gradient():
+    net = SIDPolicyNet(2, 4, 11, (16, 32), 8, 64, 2)
+    pts, mask = torch.randn(3, 20, 4), torch.ones(3, 20, dtype=torch.bool)
+    mask[0] = False  # a sample with nothing visible still gets a finite feature
+    cond = net.condition(pts, mask, torch.full((3,), 0.05), torch.tensor([0, 1, 1]))
+    assert torch.isfinite(cond).all()
+    net.id_logit(cond).sum().backward()
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in net.encoder.parameters())
+    g = torch.Generator().manual_seed(0)
+    a = net.sample(cond.detach(), 3, generator=g)
+    assert a.shape == (3, 4, 11)
+    b = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(a, b)
+
+
+def test_smoke_training_and_checkpoint_round_trip(tmp_path, monkeypatch):
+    """Train on a 1-demo set of open_drawer in seconds, reload, refuse a mismatched config."""
+    monkeypatch.setenv("SID_BENCH_CACHE", str(tmp_path / "cache"))
+    from bench.contract import checkpoint_dir, get_profile
+    from bench.demos import record_demo_set
+    from sid import method as sm
+
+    demos = record_demo_set("open_drawer", 1, "id", 0)
+    m = sm.SIDClosed()
+    m.cfg = replace(m.cfg, omega_ood_views=2, field_train_steps=400, train_steps=300, field_samples=5000)
+    prof = replace(get_profile("smoke"), train_scale=0.2)
+    out = sm.train_sid(demos, "open_drawer", m.cfg, prof, log=None)
+    flow = [c[1] for c in out["curves"]["policy"]]
+    assert flow[-1] < flow[0] * 0.8  # the flow-matching loss goes down
+    field = [c[1] for c in out["curves"]["field"]]
+    assert field[-1] < field[0] * 0.5
+    path = checkpoint_dir(m, "open_drawer", demos.id, prof)
+    sm._save(path, out["meta"], out["field"], out["policy"], out["curves"])
+    model = sm.load_model(path, m.cfg, demos.id)
+    x = np.array(out["meta"]["X_demo"][0][0])
+    p, r6 = sm.field_input(x[None], model.omega, np.array([0]))
+    with torch.no_grad():
+        assert torch.equal(model.field(p, r6, torch.tensor([0])), out["field"](p, r6, torch.tensor([0])))
+    with pytest.raises(sm.CheckpointMismatch):
+        sm.load_model(path, replace(m.cfg, sigma_p=0.1), demos.id)
+    with pytest.raises(sm.CheckpointMismatch):
+        sm.load_model(path, m.cfg, "another-demo-set")
