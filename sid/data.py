@@ -140,7 +140,7 @@ class Augmenter:
         self.f, self.cfg, self.K, self.size, self.near, self.far, self.rng = frames, cfg, K, image_size, near, far, rng
         n_seg = len(frames.segments)
         # one ID perturbation per augmented trajectory and stage segment; trajectory 0 is the demo itself
-        per_demo = max(1, cfg.n_aug_trajectories // max(1, len({s.demo for s in frames.segments})))
+        per_demo = cfg.n_aug_trajectories // max(1, len({s.demo for s in frames.segments}))  # 0: no augmentation
         self.xi = _sample_scaled(n_seg * per_demo, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng).reshape(n_seg, per_demo, 6)
         self.xi = np.concatenate([np.zeros((n_seg, 1, 6)), self.xi], axis=1)
         # action chunks of every frame, unperturbed, with their padding mask (past the segment's end)

@@ -207,3 +207,16 @@ class SIDClosed(_SID):
     name = "sid-closed"
     description = "SID closed-loop (Alg. 2): p_ID / pose-score routing between policy, field and Recovery"
     closed = True
+
+
+# ---------------------------------------------------------------- ablations (issue 5; paper Appendix A)
+class SIDClosedNoAug(_SID):
+    name = "sid-closed-noaug"
+    description = "ablation: SID closed-loop trained without egocentric augmentation (the 2 demos only)"
+    overrides = {"n_aug_trajectories": 0}
+
+
+class SIDClosedNoField(_SID):
+    name = "sid-closed-nofield"
+    description = "ablation: SID closed-loop with the motion field switched off (the policy starts at the look pose)"
+    field_on = False

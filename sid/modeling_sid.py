@@ -68,20 +68,29 @@ class SIDPolicyNet(nn.Module):
     def condition(self, points, mask, width, task) -> torch.Tensor:
         return torch.cat([self.encoder(points, mask), self.width(width[:, None] * 10.0), self.task(task)], dim=1)
 
-    def velocity_of(self, a_tau: torch.Tensor, tau: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+    def denoise(self, a_tau: torch.Tensor, tau: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """D_θ(A^τ, τ, o, k): the network's estimate of the clean chunk A."""
         B = a_tau.shape[0]
         x = torch.cat([a_tau.reshape(B, -1), cond, time_embedding(tau)], dim=1)
         return self.velocity(x).reshape(B, self.horizon, self.action_dim)
+
+    def velocity_of(self, a_tau: torch.Tensor, tau: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        """u_θ(A^τ, o, k, τ) = (D_θ − A^τ)/(1 − τ): on the linear path A^τ = (1−τ)A⁰ + τA this is
+        A − A⁰ exactly when D_θ = A (the x-prediction parameterisation of the same velocity field)."""
+        return (self.denoise(a_tau, tau, cond) - a_tau) / (1.0 - tau).clamp(min=1e-3)[:, None, None]
 
     def id_logit(self, cond: torch.Tensor) -> torch.Tensor:
         return self.id_head(cond.detach())[:, 0]  # stop-gradient: the head never shapes the encoder
 
     def flow_loss(self, cond: torch.Tensor, actions: torch.Tensor, pad: torch.Tensor, generator=None) -> torch.Tensor:
-        """L_CFM = E‖u_θ(A^τ, o, k, τ) − (A − A⁰)‖² over the unpadded chunk steps."""
+        """L_CFM = E‖u_θ(A^τ, o, k, τ) − (A − A⁰)‖² over the unpadded chunk steps, with
+        u_θ − (A − A⁰) = (D_θ − A)/(1 − τ): we minimise E‖D_θ − A‖², L_CFM weighted by (1 − τ)².
+        The plain velocity regression learned far slower on 2 cores (flow loss flat at ≈ 1.1 after
+        1000 steps where the chunk regression reached 0.14 in 300; base seed 0, open_drawer)."""
         a0 = torch.randn(actions.shape, generator=generator)
         tau = torch.rand(actions.shape[0], generator=generator)
         a_tau = (1 - tau[:, None, None]) * a0 + tau[:, None, None] * actions
-        err = (self.velocity_of(a_tau, tau, cond) - (actions - a0)).pow(2).mean(-1)
+        err = (self.denoise(a_tau, tau, cond) - actions).pow(2).mean(-1)
         w = (~pad).float()
         return (err * w).sum() / w.sum().clamp(min=1.0)
 

@@ -192,7 +192,9 @@ class SIDController:
 
     def _pop(self, ee: np.ndarray) -> dict:
         T, grip, term = self._decode(self.queue.pop(0))
-        self.grip = float(np.clip(grip, -1.0, 1.0))
+        # the demos' gripper command is binary (open +1 / closed −1): a sampled value in between
+        # would half-close the fingers into a grasp the policy never saw, so it is thresholded at 0
+        self.grip = GRIPPER_OPEN if grip > 0 else -GRIPPER_OPEN
         action = ee_pose_action(ee @ T, self.grip)
         if term > self.cfg.eps_term:
             self._next_stage()

@@ -13,8 +13,7 @@ import torch
 from sid.configuration_sid import SIDConfig
 from sid.data import Augmenter, Frames, StageSegment
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
-from sid.perception import (Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor,
-                            erode_segment)
+from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment
 from sid.pipeline import SIDController, route
 from sid.reproject import perturbation_magnitude
 from tasks.geometry import inv, rot6d_to_matrix, so3_exp, transform_points

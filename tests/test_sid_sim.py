@@ -8,30 +8,16 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
 from scipy.spatial import cKDTree
 
 import tasks
 from bench.observations import observe_proprio, observe_wrist_cloud
 from sid.motion_field import camera_motion_for, ee_motion_for
+from sid.probe import set_tcp_kinematic
 from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee_perturbation, reproject
 from sid.se3 import apply_twist
-from tasks.geometry import ee_pose_action, inv, rotation_angle
+from tasks.geometry import ee_pose_action, rotation_angle
 from tasks.perception import WRIST, intrinsic, object_in_camera
-from tasks.robot import solve_ik
-
-
-def _set_tcp(env, T_world_tcp: np.ndarray) -> None:
-    """Put the arm (kinematically, no physics step) where its TCP is at ``T_world_tcp``."""
-    u = env.unwrapped
-    kin = u.agent.controller.controllers["arm"].kinematics
-    q = u.agent.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
-    lim = u.agent.robot.get_qlimits()[0].cpu().numpy()
-    T_base = inv(u.base_pose()) @ T_world_tcp
-    q_arm, ok = solve_ik(kin.pmodel, kin.end_link_idx, T_base, q, lim[:, 0], lim[:, 1], q, iters=300)
-    assert ok
-    u.agent.robot.set_qpos(torch.tensor(np.concatenate([q_arm, q[7:]]), dtype=torch.float32)[None])
-    assert np.allclose(u.tcp_pose()[:3, 3], T_world_tcp[:3, 3], atol=1e-3)
 
 
 def _target_points(env, key: str) -> np.ndarray:
@@ -62,7 +48,7 @@ def test_reprojection_matches_rendering_at_the_perturbed_ee(pnp_env):
                 xi = _sample_scaled(1, 0.04, 0.26, 0.5, 1.0, rng)[0]  # in the ID range of SIDConfig
                 T_aug = _perturbation(xi)
                 state = u.get_state_dict()
-                _set_tcp(env, u.tcp_pose() @ T_aug)
+                assert set_tcp_kinematic(env, u.tcp_pose() @ T_aug)
                 rendered = _target_points(env, key)
                 u.set_state_dict(state)
                 moved, _, _ = reproject(P, np.zeros(len(P), int), [0], camera_transform_for_ee_perturbation(T_ee_c, T_aug),
