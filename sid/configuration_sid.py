@@ -32,9 +32,9 @@ class SIDConfig:
     eps_field: float = 0.12
     field_step_cap: int = 120  # sliding steps per field call before giving up (≈ 6 s at 20 Hz)
     field_hidden: int = 256
-    field_layers: int = 3
-    field_samples: int = 200_000  # poses drawn uniformly in Ω (regression set, §III-B)
-    field_train_steps: int = 4000
+    field_layers: int = 4
+    field_samples: int = 300_000  # regression poses: half uniform in Ω (§III-B), half near the demos
+    field_train_steps: int = 10000
     field_batch: int = 1024
     field_lr: float = 1e-3
     # Ω: a box around the demos' approach states and the start views of the task's OOD region

@@ -47,7 +47,7 @@ class SIDModel:
         self.policy.eval()
 
     def field_step(self, x: np.ndarray, stage: int) -> np.ndarray:
-        p, r6 = field_input(x[None], self.omega, np.array([stage]))
+        p, r6 = field_input(x[None], self.omega, np.array([stage]), self.meta["train_config"]["sigma_p"])
         with torch.no_grad():
             return self.field(p, r6, torch.tensor([stage]))[0].numpy().astype(np.float64)
 
@@ -95,8 +95,8 @@ def train_sid(demos, task: str, cfg: SIDConfig, profile: Profile, log=print) -> 
     frames = load_frames(demos.h5, stage_keys)
     views, cam = ood_start_views(task, sorted(set(stage_keys)), cfg.omega_ood_views)
     X_demo = [demo_states(frames, s) for s in range(len(stage_keys))]
-    omega = [fit_omega(np.concatenate([X_demo[s], views[k]]), cfg.omega_margin_p, cfg.omega_margin_r)
-             for s, k in enumerate(stage_keys)]
+    omega = [fit_omega(np.concatenate([X_demo[s], views[k]]), cfg.omega_margin_p, cfg.omega_margin_r,
+                       X_demo[s][:, :3, 3].mean(0)) for s, k in enumerate(stage_keys)]
     symmetries = [info.env_cls.symmetries[k] for k in stage_keys]
     scale = max(profile.train_scale, 0.0)
     field, field_curve = train_field(X_demo, omega, symmetries, cfg, max(20, int(cfg.field_train_steps * scale)), rng, log)

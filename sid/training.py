@@ -19,7 +19,7 @@ from sid.configuration_sid import SIDConfig
 from sid.data import Augmenter, Frames
 from sid.modeling_sid import FieldNet, SIDPolicyNet
 from sid.motion_field import field_targets, sample_domain
-from tasks.geometry import rot6d, so3_log
+from tasks.geometry import rot6d, so3_exp, so3_log
 
 OMEGA_SEED_BASE = 1_000_000
 
@@ -34,6 +34,7 @@ class Omega:
     R_center: np.ndarray
     rot_low: np.ndarray
     rot_high: np.ndarray
+    p_ref: np.ndarray  # the demo states' mean position: the field net's input is (p − p_ref)/(2σ_p)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return sample_domain(n, rng, self.pos_low, self.pos_high, np.eye(3), self.rot_low, self.rot_high,
@@ -47,14 +48,27 @@ class Omega:
         return cls(**{k: np.asarray(v, dtype=np.float64) for k, v in d.items()})
 
 
-def fit_omega(states: np.ndarray, margin_p: float, margin_r: float) -> Omega:
+def fit_omega(states: np.ndarray, margin_p: float, margin_r: float, p_ref: np.ndarray) -> Omega:
     """The box (with margins) around poses (N, 4, 4): positions per axis, rotations as rotation
     vectors of R_centerᵀ R per object axis, R_center the first state's rotation."""
     Rc = states[0, :3, :3]
     rv = so3_log(np.einsum("ji,njk->nik", Rc, states[:, :3, :3]))
     p = states[:, :3, 3]
     return Omega(p.min(0) - margin_p, p.max(0) + margin_p, Rc, np.maximum(rv.min(0) - margin_r, -np.pi),
-                 np.minimum(rv.max(0) + margin_r, np.pi))
+                 np.minimum(rv.max(0) + margin_r, np.pi), np.asarray(p_ref, dtype=np.float64))
+
+
+def near_demo_samples(X_demo: np.ndarray, n: int, sigma_p: float, sigma_r: float, rng: np.random.Generator) -> np.ndarray:
+    """Poses near the demo states: a random state moved by N(0, (sσ_p)²) per axis and rotated by
+    N(0, (sσ_r)²) about a random axis, s ~ U(0, 1.5). Where v* turns (it shrinks to zero on the
+    manifold and its direction changes between nearest states) a uniform draw over Ω is too sparse."""
+    X = X_demo[rng.integers(len(X_demo), size=n)].copy()
+    s = rng.uniform(0.0, 1.5, size=(n, 1))
+    X[:, :3, 3] += rng.normal(size=(n, 3)) * s * sigma_p
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    X[:, :3, :3] = so3_exp(axis * rng.normal(size=(n, 1)) * s * sigma_r) @ X[:, :3, :3]
+    return X
 
 
 def ood_start_views(task: str, keys: list[str], n: int) -> tuple[dict[str, np.ndarray], dict]:
@@ -86,11 +100,11 @@ def demo_states(frames: Frames, stage: int) -> np.ndarray:
     return np.concatenate(out)
 
 
-def field_input(X: np.ndarray, omega: list[Omega], keys: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-    """(p normalised to Ω's box, rot6d) of poses X (B, 4, 4) with their field keys."""
-    lo = np.stack([omega[k].pos_low for k in keys])
-    hi = np.stack([omega[k].pos_high for k in keys])
-    p = 2 * (X[:, :3, 3] - lo) / np.maximum(hi - lo, 1e-6) - 1
+def field_input(X: np.ndarray, omega: list[Omega], keys: np.ndarray, sigma_p: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """((p − p_ref)/(2σ_p), rot6d) of poses X (B, 4, 4) with their field keys: positions in units
+    the field varies on (normalising by Ω's 30–70 cm box squeezed the demos into a sliver)."""
+    ref = np.stack([omega[k].p_ref for k in keys])
+    p = (X[:, :3, 3] - ref) / (2 * sigma_p)
     return torch.as_tensor(p, dtype=torch.float32), torch.as_tensor(rot6d(X[:, :3, :3]), dtype=torch.float32)
 
 
@@ -102,14 +116,15 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
     scale = np.array([cfg.sigma_p] * 3 + [cfg.sigma_r] * 3)
     Xs, Ys, Ks = [], [], []
     for k in range(n_keys):
-        X = omega[k].sample(per, rng)
-        X = np.concatenate([X, X_demo[k]])  # on the demos the target is exactly zero
+        X = omega[k].sample(per - per // 2, rng)  # the paper's uniform draw over Ω ...
+        # ... mixed with draws near the demos, and the demo states themselves (where v* = 0)
+        X = np.concatenate([X, near_demo_samples(X_demo[k], per // 2, cfg.sigma_p, cfg.sigma_r, rng), X_demo[k]])
         v = field_targets(X, X_demo[k], cfg.sigma_p, cfg.sigma_r, cfg.eta_gain, cfg.eta_max, symmetries[k])
         Xs.append(X)
         Ys.append(v / scale)
         Ks.append(np.full(len(X), k))
     X, Y, K = np.concatenate(Xs), np.concatenate(Ys), np.concatenate(Ks)
-    p, r6 = field_input(X, omega, K)
+    p, r6 = field_input(X, omega, K, cfg.sigma_p)
     Y = torch.as_tensor(Y, dtype=torch.float32)
     K = torch.as_tensor(K)
     net = FieldNet(n_keys, cfg.field_hidden, cfg.field_layers)
@@ -125,9 +140,9 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
         opt.step()
         sched.step()
         if step % 50 == 0 or step == steps - 1:
-            curve.append((step, float(loss)))
+            curve.append((step, loss.item()))
             if log:
-                log(f"field step {step}/{steps} loss {float(loss):.5f}")
+                log(f"field step {step}/{steps} loss {loss.item():.5f}")
     return net, curve
 
 
@@ -173,7 +188,7 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
         sched.step()
         if step % 50 == 0 or step == steps - 1:
             acc = float(((logits > 0).float() == labels).float().mean())
-            curve.append((step, float(flow), float(head), acc))
+            curve.append((step, flow.item(), head.item(), acc))
             if log:
                 log(f"policy step {step}/{steps} flow {float(flow):.4f} id {float(head):.4f} acc {acc:.3f} "
                     f"({time.time() - t0:.0f}s)")

@@ -241,7 +241,7 @@ def test_smoke_training_and_checkpoint_round_trip(tmp_path, monkeypatch):
     sm._save(path, out["meta"], out["field"], out["policy"], out["curves"])
     model = sm.load_model(path, m.cfg, demos.id)
     x = np.array(out["meta"]["X_demo"][0][0])
-    p, r6 = sm.field_input(x[None], model.omega, np.array([0]))
+    p, r6 = sm.field_input(x[None], model.omega, np.array([0]), m.cfg.sigma_p)
     with torch.no_grad():
         assert torch.equal(model.field(p, r6, torch.tensor([0])), out["field"](p, r6, torch.tensor([0])))
     with pytest.raises(sm.CheckpointMismatch):
