@@ -79,9 +79,12 @@ def main() -> int:
         env.reset(seed=seed)
         u = env.unwrapped
         ex = info.make_expert(env, replan=True)
-        states, ee, width = [], [], []
+        states, ee, width, holding = [], [], [], []
         for _ in range(u.max_steps):  # record the episode's states, then probe them
             states.append(u.get_state_dict())
+            # grasp detection reads the last physics step's contacts, which a restored state does not
+            # have: record who holds what now, as the episode's own observation would see it
+            holding.append(next((k for k in u.object_keys if u.is_grasped(k)), None))
             pro = observe_proprio(env, None)
             ee.append(pro["ee_pose"].astype(np.float64))
             width.append(pro["gripper_width"])
@@ -98,7 +101,7 @@ def main() -> int:
             a, r = seg.reach[s]
             for t in range(a, ends[s], args.every):
                 u.set_state_dict(states[t])
-                held = next((k for k in u.object_keys if u.is_grasped(k)), None)
+                held = holding[t]
                 if held == stage.object_key:
                     continue
                 T_tcp = u.tcp_pose()
@@ -112,6 +115,7 @@ def main() -> int:
                     if not set_tcp_kinematic(env, T_tcp @ _perturbation(xi), carry=held):
                         continue
                     obs = observe(env, None)
+                    obs["wrist_cloud"]["grasped"] = held
                     c = policy.canon(obs, stage.object_key)
                     p = policy._p_id(c, float(obs["proprio"]["gripper_width"]), s)
                     rows.append({"episode": ep, "stage": s, "t": t, "after_contact": t > r, "label": label, "p_id": p})
