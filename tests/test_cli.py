@@ -47,7 +47,7 @@ def test_list():
 
 
 def test_run_json_summary():
-    r = _run("run", "--task", "pnp_box", "--setting", "id", "--trials", "1", "--json")
+    r = _run("run", "--task", "pnp_box", "--setting", "id", "--method", "expert", "--trials", "1", "--json")
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout.strip().splitlines()[-1])
     assert s["trials"] == 1 and s["success_rate"] == 1.0
