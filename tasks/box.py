@@ -93,20 +93,23 @@ def inside_box(T_box: np.ndarray, p_world: np.ndarray, spec: BoxSpec, margin: fl
     return bool(abs(p[0]) <= hx - margin and abs(p[1]) <= hy - margin and 0.0 < p[2] < spec.height)
 
 
-def flap_keepout(spec: BoxSpec, box_key: str = "box", clearance: float = 0.05):
-    """A placement rule: no other object within ``clearance`` of the area the open flap covers
-    (behind the box, at rim height), where the hand could not reach down to it."""
-    fx, fy = spec.flap_half
-    px, py = spec.pivot[:2]
-    # the flap swung by ~85-115° about the pin: it spans x ∈ [px, px + 2·fy], y ∈ [py − 2·fx, py]
-    lo = np.array([px - 0.02, py - 2 * fx - 0.02]) - clearance
-    hi = np.array([px + 2 * fy + 0.02, py + 0.02]) + clearance
+@dataclass(frozen=True)
+class FlapKeepout:
+    """A placement rule: no other object within the box-frame rectangle [lo, hi] (the area the open
+    flap covers, behind the box at rim height, where the hand could not reach down to it). A
+    dataclass, not a closure, so that its repr — hashed into env ids, demo ids and record keys — is
+    the same in every process."""
 
-    def ok(objs: dict) -> bool:
-        bx, by, byaw = objs[box_key]
+    box_key: str
+    lo: tuple[float, float]
+    hi: tuple[float, float]
+
+    def __call__(self, objs: dict) -> bool:
+        bx, by, byaw = objs[self.box_key]
         c, s = np.cos(byaw), np.sin(byaw)
+        lo, hi = np.asarray(self.lo), np.asarray(self.hi)
         for key, (x, y, _) in objs.items():
-            if key == box_key:
+            if key == self.box_key:
                 continue
             dx, dy = x - bx, y - by
             local = np.array([c * dx + s * dy, -s * dx + c * dy])
@@ -114,4 +117,12 @@ def flap_keepout(spec: BoxSpec, box_key: str = "box", clearance: float = 0.05):
                 return False
         return True
 
-    return ok
+
+def flap_keepout(spec: BoxSpec, box_key: str = "box", clearance: float = 0.05) -> FlapKeepout:
+    """The :class:`FlapKeepout` of a box: ``clearance`` around the area its open flap covers."""
+    fx, fy = spec.flap_half
+    px, py = spec.pivot[:2]
+    # the flap swung by ~85-115° about the pin: it spans x ∈ [px, px + 2·fy], y ∈ [py − 2·fx, py]
+    lo = (round(float(px - 0.02 - clearance), 6), round(float(py - 2 * fx - 0.02 - clearance), 6))
+    hi = (round(float(px + 2 * fy + 0.02 + clearance), 6), round(float(py + 0.02 + clearance), 6))
+    return FlapKeepout(box_key, lo, hi)

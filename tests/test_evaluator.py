@@ -124,3 +124,21 @@ class Broken(Noisy):
     recs = read_all(res).records
     assert len(recs) == 3
     assert any((r["failure_reason"] or "").startswith("policy_error: RuntimeError: boom") for r in recs)
+
+
+def test_env_hash_is_the_same_in_every_process():
+    """Record keys, demo ids and checkpoints hash env_config; a repr with a memory address in it
+    (a closure in a placement rule did that for pnp_box) would make every process disagree."""
+    import subprocess
+    import sys
+
+    from bench.evaluator import env_hash
+    from tasks.settings import SETTINGS
+
+    cells = [(t, s, st) for t in ("pnp_box", "multi_pnp_box", "hang_tape", "open_drawer") for s in SETTINGS
+             for st in SETTINGS[s].streams]
+    code = ("import json, sys; from bench.evaluator import env_hash; "
+            "print(json.dumps([env_hash(*c) for c in json.loads(sys.argv[1])]))")
+    out = subprocess.run([sys.executable, "-c", code, json.dumps(cells)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [env_hash(*c) for c in cells]
