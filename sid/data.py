@@ -153,9 +153,6 @@ class Augmenter:
             self.pad[i] = idx[:H] > e
             self.chunk_t[i] = np.minimum(idx, e)
 
-    def _perturb(self, rows: np.ndarray, scale: np.ndarray, xi: np.ndarray) -> np.ndarray:
-        return _perturbation(scale[..., None] * xi[:, None, :])
-
     def id_batch(self, B: int) -> dict:
         f, cfg, rng = self.f, self.cfg, self.rng
         rows = rng.integers(len(f.t), size=B)
@@ -165,7 +162,8 @@ class Augmenter:
         rend = np.array([s.reach_end for s in segs])
         xi = self.xi[f.seg[rows], traj]
         steps = self.chunk_t[rows]  # (B, H+1) demo steps of the chunk (clamped at the segment end)
-        T_aug = self._perturb(rows, decay(steps, start[:, None], rend[:, None], cfg.id_schedule), xi)  # (B, H+1, 4, 4)
+        # (B, H+1, 4, 4): the trajectory's ξ scaled by the decay at each chunk step
+        T_aug = _perturbation(decay(steps, start[:, None], rend[:, None], cfg.id_schedule)[..., None] * xi[:, None, :])
         acts = np.zeros((B, cfg.horizon, ACTION_DIM), np.float32)
         for b in range(B):
             d = segs[b].demo
