@@ -81,16 +81,29 @@ class DemoWindows(Dataset):
         path = self.sets[0].path / f"stats-{key}.json"
         if path.exists():
             return json.loads(path.read_text())
-        stats = {}
-        for k in [*self.obs_keys, "action"]:
-            x = np.concatenate([np.asarray(ep[k], dtype=np.float64).reshape(len(ep[k]), -1) for ep in self.episodes])
-            if x.shape[1] > 64:  # point clouds, images: one scalar statistic per coordinate channel
-                x = x.reshape(-1, 3)
-            stats[k] = {"mean": x.mean(0).tolist(), "std": x.std(0).tolist(), "min": x.min(0).tolist(), "max": x.max(0).tolist()}
+        stats = {k: _running_stats(ep[k] for ep in self.episodes) for k in [*self.obs_keys, "action"]}
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(json.dumps(stats))
         tmp.replace(path)
         return stats
+
+
+def _running_stats(arrays) -> dict:
+    """Per-dimension mean/std/min/max over episodes' (T, ...) arrays, one episode at a time in
+    float64 (100 demos' images at once would be ≈ 9 GB). Arrays of more than 64 values per step
+    (point clouds, images) get one statistic per coordinate channel (their last axis, 3)."""
+    n, s1, s2, lo, hi = 0, 0.0, 0.0, None, None
+    for a in arrays:
+        x = np.asarray(a, dtype=np.float64).reshape(len(a), -1)
+        if x.shape[1] > 64:
+            x = x.reshape(-1, 3)
+        n += len(x)
+        s1, s2 = s1 + x.sum(0), s2 + np.square(x).sum(0)
+        lo = x.min(0) if lo is None else np.minimum(lo, x.min(0))
+        hi = x.max(0) if hi is None else np.maximum(hi, x.max(0))
+    mean = s1 / n
+    std = np.sqrt(np.maximum(s2 / n - mean**2, 0.0))
+    return {"mean": mean.tolist(), "std": std.tolist(), "min": lo.tolist(), "max": hi.tolist()}
 
 
 class Normalizer:

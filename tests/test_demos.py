@@ -145,3 +145,19 @@ def test_check_reports_a_truncated_or_incomplete_file(pnp_demo, tmp_path):
         check_demo_file(lonely)
     r = subprocess.run([sys.executable, "-m", "bench.cli", "demos", "--check", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "truncated" in r.stderr
+
+
+def test_running_stats_equal_the_stats_of_the_concatenation():
+    """The reader's normalisation stats, computed one episode at a time, match the all-at-once ones."""
+    from bench.dataset import _running_stats
+
+    rng = np.random.default_rng(0)
+    eps = [rng.normal(3, 2, size=(int(rng.integers(5, 30)), 11)) for _ in range(7)]
+    x = np.concatenate(eps)
+    st = _running_stats(eps)
+    assert np.allclose(st["mean"], x.mean(0)) and np.allclose(st["std"], x.std(0))
+    assert np.array_equal(st["min"], x.min(0)) and np.array_equal(st["max"], x.max(0))
+    imgs = [rng.integers(0, 255, size=(4, 8, 8, 3)).astype(np.uint8) for _ in range(3)]  # per channel
+    xi = np.concatenate([i.reshape(-1, 3).astype(np.float64) for i in imgs])
+    si = _running_stats(imgs)
+    assert len(si["mean"]) == 3 and np.allclose(si["mean"], xi.mean(0)) and np.allclose(si["std"], xi.std(0))
