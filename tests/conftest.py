@@ -25,3 +25,26 @@ def pnp_env():
     env = gym.make("SID-PnPBox-v0", placement="id")
     yield env
     env.close()
+
+
+@pytest.fixture(scope="module")
+def drawer_demo(tmp_path_factory):
+    """A 1-demo open_drawer set in a temp cache (per module; the modules of one session share the
+    cache, so it is recorded once), with SID_BENCH_CACHE pointing there while the module runs."""
+    from bench.demos import record_demo_set
+
+    mp = pytest.MonkeyPatch()
+    cache = tmp_path_factory.getbasetemp() / "baselines-cache"
+    cache.mkdir(exist_ok=True)
+    mp.setenv("SID_BENCH_CACHE", str(cache))
+    yield record_demo_set("open_drawer", 1, "id", seed=0)
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def drawer_env():
+    from bench.episode import make_env
+
+    env = make_env("open_drawer", "id")
+    yield env
+    env.close()

@@ -114,28 +114,6 @@ def test_overfitting_one_batch_drives_the_loss_down():
 
 
 # ---------------------------------------------------------------------------------------------- end to end
-@pytest.fixture(scope="module")
-def drawer_demo(tmp_path_factory):
-    """A 1-demo open_drawer set in a temp cache that tests/test_dp3.py shares within one session."""
-    from bench.demos import record_demo_set
-
-    mp = pytest.MonkeyPatch()
-    cache = tmp_path_factory.getbasetemp() / "baselines-cache"
-    cache.mkdir(exist_ok=True)
-    mp.setenv("SID_BENCH_CACHE", str(cache))
-    yield record_demo_set("open_drawer", 1, "id", seed=0)
-    mp.undo()
-
-
-@pytest.fixture(scope="module")
-def drawer_env():
-    from bench.episode import make_env
-
-    env = make_env("open_drawer", "id")
-    yield env
-    env.close()
-
-
 def test_act_trains_reloads_and_acts_in_the_episode_loop(drawer_demo, drawer_env):
     from bench.episode import run_episode
     from bench.observations import make_observer

@@ -148,28 +148,6 @@ def test_policy_sees_consecutive_observations_before_each_sample():
 
 
 # ---------------------------------------------------------------------------------------------- end to end
-@pytest.fixture(scope="module")
-def drawer_demo(tmp_path_factory):
-    """A 1-demo open_drawer set in a temp cache that tests/test_act.py shares within one session."""
-    from bench.demos import record_demo_set
-
-    mp = pytest.MonkeyPatch()
-    cache = tmp_path_factory.getbasetemp() / "baselines-cache"
-    cache.mkdir(exist_ok=True)
-    mp.setenv("SID_BENCH_CACHE", str(cache))
-    yield record_demo_set("open_drawer", 1, "id", seed=0)
-    mp.undo()
-
-
-@pytest.fixture(scope="module")
-def drawer_env():
-    from bench.episode import make_env
-
-    env = make_env("open_drawer", "id")
-    yield env
-    env.close()
-
-
 def test_dp3_trains_reloads_and_acts_in_the_episode_loop(drawer_demo, drawer_env):
     from bench.episode import run_episode
     from bench.observations import make_observer
