@@ -63,6 +63,9 @@ class SIDConfig:
     velocity_hidden: int = 512
     velocity_layers: int = 3
     flow_steps: int = 10  # Euler steps from τ = 0 to 1 at inference
+    # The termination dimension's target: "step" = 1 from the stage's end step on, on padded chunk
+    # steps too; "spike" = 1 at the end step only (sid/data.py says why it is not the default).
+    term_target: str = "step"
     train_steps: int = 4000  # CPU budget (paper profile; × profile.train_scale)
     batch: int = 96  # CPU budget
     ood_batch: int = 64

@@ -5,7 +5,12 @@ A *frame* is one demo step inside a stage's policy segment [reach start, the sta
 step] (the return to the look pose after it is the pipeline's, not the policy's). Its observation
 is the stage target's segment and the hand's (gripper, and a grasped object) in the camera frame,
 and the gripper width; its action chunk is the next H relative EE motions (xyz + rot6d), gripper
-commands and termination flags within the segment, padded past its end.
+commands and termination targets within the segment, padded past its end. The termination
+target of chunk step i is 1 from the stage's termination step on (a step function, supervised on
+padded steps too): with a one-step spike (1 only at the end step) the flag was one positive in a
+stage's ~100 frames and the sampler overshot it (pnp_box, base seed 0: termination values of 10–65
+and a 40 cm jump at the end of open_box, the stage never ended); the step also makes "this stage is
+done" the answer at every state past its end, which is where an overshooting rollout lands.
 
 Augmented trajectories: ``n_aug`` per (demo, stage), each one ID perturbation ξ drawn once and
 decayed over the stage's approach segment (identity from its end on), so a frame t of trajectory j
@@ -31,6 +36,7 @@ from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee
 from tasks.geometry import inv, rot6d
 
 ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
+GRIPPER_DIM, TERM_DIM = 9, 10
 
 
 class SIDDataError(Exception):
@@ -162,6 +168,7 @@ class Augmenter:
         rend = np.array([s.reach_end for s in segs])
         xi = self.xi[f.seg[rows], traj]
         steps = self.chunk_t[rows]  # (B, H+1) demo steps of the chunk (clamped at the segment end)
+        t0 = f.t[rows]
         # (B, H+1, 4, 4): the trajectory's ξ scaled by the decay at each chunk step
         T_aug = _perturbation(decay(steps, start[:, None], rend[:, None], cfg.id_schedule)[..., None] * xi[:, None, :])
         acts = np.zeros((B, cfg.horizon, ACTION_DIM), np.float32)
@@ -169,7 +176,8 @@ class Augmenter:
             d = segs[b].demo
             st = steps[b, :cfg.horizon]
             a = inv(T_aug[b, :-1]) @ f.actions[d][st] @ T_aug[b, 1:]
-            term = (st == segs[b].end).astype(np.float64)
+            k = t0[b] + np.arange(cfg.horizon)
+            term = ((k >= segs[b].end) if cfg.term_target == "step" else (k == segs[b].end)).astype(np.float64)
             acts[b] = encode_actions(a, f.grip_cmd[d][st], term)
         pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs])
         return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,

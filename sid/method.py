@@ -43,6 +43,10 @@ class SIDModel:
         self.meta, self.field, self.policy = meta, field, policy
         self.omega = [Omega.from_dict(o) for o in meta["omega"]]
         self.norm = Normalizer(meta["action_stats"])
+        a = meta["action_stats"]["action"]
+        lo, hi = np.asarray(a["min"]), np.asarray(a["max"])
+        margin = 0.05 * (hi - lo)  # a little past the sampled training range
+        self.clip = tuple(self.norm.normalize("action", torch.tensor(v, dtype=torch.float32)) for v in (lo - margin, hi + margin))
         self.field.eval()
         self.policy.eval()
 
@@ -152,7 +156,8 @@ class SIDPolicy:
             return float(torch.sigmoid(self.model.policy.id_logit(self._cond(c, width, stage)))[0])
 
     def _chunk(self, c, width: float, stage: int) -> np.ndarray:
-        a = self.model.policy.sample(self._cond(c, width, stage), self.cfg.flow_steps, generator=self.gen)
+        a = self.model.policy.sample(self._cond(c, width, stage), self.cfg.flow_steps, generator=self.gen,
+                                     clip=self.model.clip)
         return self.model.norm.unnormalize("action", a)[0].numpy().astype(np.float64)
 
     def act(self, obs: dict) -> dict:

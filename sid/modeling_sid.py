@@ -74,31 +74,38 @@ class SIDPolicyNet(nn.Module):
         x = torch.cat([a_tau.reshape(B, -1), cond, time_embedding(tau)], dim=1)
         return self.velocity(x).reshape(B, self.horizon, self.action_dim)
 
-    def velocity_of(self, a_tau: torch.Tensor, tau: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+    def velocity_of(self, a_tau: torch.Tensor, tau: torch.Tensor, cond: torch.Tensor,
+                    clip: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """u_θ(A^τ, o, k, τ) = (D_θ − A^τ)/(1 − τ): on the linear path A^τ = (1−τ)A⁰ + τA this is
-        A − A⁰ exactly when D_θ = A (the x-prediction parameterisation of the same velocity field)."""
-        return (self.denoise(a_tau, tau, cond) - a_tau) / (1.0 - tau).clamp(min=1e-3)[:, None, None]
+        A − A⁰ exactly when D_θ = A (the x-prediction parameterisation of the same velocity field).
+        ``clip`` = (lo, hi) per action dimension bounds D_θ to the training data's range (as
+        DDPM's ``clip_sample``), so a rollout state the policy never saw cannot ask for a jump."""
+        d = self.denoise(a_tau, tau, cond)
+        if clip is not None:
+            d = torch.maximum(torch.minimum(d, clip[1]), clip[0])
+        return (d - a_tau) / (1.0 - tau).clamp(min=1e-3)[:, None, None]
 
     def id_logit(self, cond: torch.Tensor) -> torch.Tensor:
         return self.id_head(cond.detach())[:, 0]  # stop-gradient: the head never shapes the encoder
 
-    def flow_loss(self, cond: torch.Tensor, actions: torch.Tensor, pad: torch.Tensor, generator=None) -> torch.Tensor:
-        """L_CFM = E‖u_θ(A^τ, o, k, τ) − (A − A⁰)‖² over the unpadded chunk steps, with
+    def flow_loss(self, cond: torch.Tensor, actions: torch.Tensor, weight: torch.Tensor, generator=None) -> torch.Tensor:
+        """L_CFM = E‖u_θ(A^τ, o, k, τ) − (A − A⁰)‖² over the supervised entries (``weight`` (B, H,
+        D) ∈ {0, 1}: the unpadded chunk steps, and the termination dimension everywhere), with
         u_θ − (A − A⁰) = (D_θ − A)/(1 − τ): we minimise E‖D_θ − A‖², L_CFM weighted by (1 − τ)².
         The plain velocity regression learned far slower on 2 cores (flow loss flat at ≈ 1.1 after
         1000 steps where the chunk regression reached 0.14 in 300; base seed 0, open_drawer)."""
         a0 = torch.randn(actions.shape, generator=generator)
         tau = torch.rand(actions.shape[0], generator=generator)
         a_tau = (1 - tau[:, None, None]) * a0 + tau[:, None, None] * actions
-        err = (self.denoise(a_tau, tau, cond) - actions).pow(2).mean(-1)
-        w = (~pad).float()
-        return (err * w).sum() / w.sum().clamp(min=1.0)
+        err = (self.denoise(a_tau, tau, cond) - actions).pow(2)
+        return (err * weight).sum() / weight.sum().clamp(min=1.0)
 
     @torch.no_grad()
-    def sample(self, cond: torch.Tensor, steps: int, generator=None) -> torch.Tensor:
+    def sample(self, cond: torch.Tensor, steps: int, generator=None,
+               clip: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """Integrate dA/dτ = u_θ from A⁰ ~ N(0, I) at τ = 0 to τ = 1 with ``steps`` Euler steps."""
         a = torch.randn((cond.shape[0], self.horizon, self.action_dim), generator=generator)
-        return euler_integrate(lambda x, t: self.velocity_of(x, t, cond), a, steps)
+        return euler_integrate(lambda x, t: self.velocity_of(x, t, cond, clip), a, steps)
 
 
 def euler_integrate(velocity, a0: torch.Tensor, steps: int) -> torch.Tensor:

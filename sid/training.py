@@ -16,7 +16,7 @@ import torch
 
 from bench.dataset import Normalizer
 from sid.configuration_sid import SIDConfig
-from sid.data import Augmenter, Frames
+from sid.data import ACTION_DIM, GRIPPER_DIM, TERM_DIM, Augmenter, Frames
 from sid.modeling_sid import FieldNet, SIDPolicyNet
 from sid.motion_field import field_targets, sample_domain
 from tasks.geometry import rot6d, so3_exp, so3_log
@@ -147,10 +147,27 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
 
 
 def action_stats(aug: Augmenter, n: int = 4096) -> dict:
-    """Per-dimension mean/std of augmented action chunks (std floored at 0.01: constant dims)."""
+    """Per-dimension mean/std of augmented action chunks (std floored at 0.01: constant dims), and
+    their min/max (the sampler's clip range). The gripper command (±1) and the termination target
+    ({0, 1}) are mapped to [−1, 1] by fixed stats instead: their data std (a termination is rare)
+    would turn a 1 into a ≈ 10σ target."""
     b = aug.id_batch(n)
     a = b["action"][~b["pad"]]
-    return {"action": {"mean": a.mean(0).tolist(), "std": np.maximum(a.std(0), 0.01).tolist()}}
+    mean, std = a.mean(0), np.maximum(a.std(0), 0.01)
+    mean[GRIPPER_DIM], std[GRIPPER_DIM] = 0.0, 1.0
+    mean[TERM_DIM], std[TERM_DIM] = 0.5, 0.5
+    lo, hi = a.min(0), a.max(0)
+    lo[GRIPPER_DIM], hi[GRIPPER_DIM], lo[TERM_DIM], hi[TERM_DIM] = -1.0, 1.0, 0.0, 1.0
+    return {"action": {"mean": mean.tolist(), "std": std.tolist(), "min": lo.tolist(), "max": hi.tolist()}}
+
+
+def flow_weight(pad: torch.Tensor, term_target: str = "step") -> torch.Tensor:
+    """(B, H) padding → (B, H, D) loss weights: every dimension on unpadded steps, and with the
+    "step" termination target the termination dimension on all steps (it stays 1 past the end)."""
+    w = (~pad).float()[..., None].repeat(1, 1, ACTION_DIM)
+    if term_target == "step":
+        w[..., TERM_DIM] = 1.0
+    return w
 
 
 def _tensors(batch: dict) -> dict:
@@ -174,7 +191,7 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
     for step in range(steps):
         idb, odb = _tensors(aug.id_batch(cfg.batch)), _tensors(aug.ood_batch(cfg.ood_batch))
         cond = net.condition(idb["points"], idb["mask"], idb["width"], idb["task"])
-        flow = net.flow_loss(cond, norm.normalize("action", idb["action"]), idb["pad"], generator=g)
+        flow = net.flow_loss(cond, norm.normalize("action", idb["action"]), flow_weight(idb["pad"], cfg.term_target), generator=g)
         with torch.no_grad():  # the head sees the encoder's feature through a stop-gradient anyway
             cond_ood = net.condition(odb["points"], odb["mask"], odb["width"], odb["task"])
         logits = torch.cat([net.id_logit(cond), net.id_logit(cond_ood)])

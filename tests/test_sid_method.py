@@ -11,11 +11,12 @@ import pytest
 import torch
 
 from sid.configuration_sid import SIDConfig
-from sid.data import Augmenter, Frames, StageSegment
+from sid.data import TERM_DIM, Augmenter, Frames, StageSegment
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
 from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment
 from sid.pipeline import SIDController, route
 from sid.reproject import perturbation_magnitude
+from sid.training import flow_weight
 from tasks.geometry import inv, rot6d_to_matrix, so3_exp, transform_points
 
 K = np.array([[192.0, 0, 192.0], [0, 192.0, 192.0], [0, 0, 1]])
@@ -67,12 +68,20 @@ def test_augmented_batch_is_action_observation_consistent():
     # after the approach segment the decaying perturbation is the identity: the demo itself
     late = b["rows"] > frames.segments[0].reach_end
     assert late.any() and np.allclose(b["T_aug"][late][:, 0], np.eye(4), atol=1e-12)
-    # termination is flagged at the segment's end only, and steps past it are padding
+    # the termination target is a step at the segment's end; steps past it are padding, where only
+    # the termination dimension is supervised
     end = frames.segments[0].end
+    w = flow_weight(torch.as_tensor(b["pad"]))
     for i, t in enumerate(b["rows"]):
         steps = t + np.arange(cfg.horizon)
         assert np.array_equal(b["pad"][i], steps > end)
-        assert np.array_equal(b["action"][i, :, 10] == 1.0, np.minimum(steps, end) == end)
+        assert np.array_equal(b["action"][i, :, TERM_DIM], (steps >= end).astype(np.float32))
+        assert (w[i, :, TERM_DIM] == 1).all() and torch.equal(w[i, :, 0] == 1, torch.as_tensor(steps <= end))
+    assert (b["rows"] + cfg.horizon > end).any() and (b["rows"] + cfg.horizon <= end).any()
+    spike = Augmenter(frames, replace(cfg, term_target="spike"), K, 384, 0.01, 4.0, np.random.default_rng(1)).id_batch(64)
+    for i, t in enumerate(spike["rows"]):
+        assert np.array_equal(spike["action"][i, :, TERM_DIM], (t + np.arange(cfg.horizon) == end).astype(np.float32))
+    assert (flow_weight(torch.as_tensor(spike["pad"]), "spike")[..., TERM_DIM] == (~torch.as_tensor(spike["pad"])).float()).all()
 
 
 def test_ood_negatives_move_the_target_beyond_the_id_range():
@@ -219,6 +228,14 @@ def test_policy_net_shapes_and_id_head_stop_gradient():
     assert a.shape == (3, 4, 11)
     b = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(0))
     assert torch.equal(a, b)
+    # the clip range bounds the sampled chunk (x-prediction: the last Euler step lands on D_θ)
+    with torch.no_grad():
+        for p in net.velocity[-1].parameters():
+            p.mul_(0).add_(50.0)  # a denoiser that asks for huge actions
+    lo, hi = -torch.ones(11), torch.linspace(0.5, 2.0, 11)
+    c = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(0), clip=(lo, hi))
+    assert (c >= lo - 1e-5).all() and (c <= hi + 1e-5).all()
+    assert torch.allclose(c, hi.expand_as(c), atol=1e-4)
 
 
 def test_smoke_training_and_checkpoint_round_trip(tmp_path, monkeypatch):
