@@ -87,7 +87,9 @@ class ACTConfig:
     lr_backbone: float = 1e-4  # CPU budget: imitate_episodes.py lr_backbone = 1e-5 for a pretrained backbone; ours trains from scratch
     weight_decay: float = 1e-4  # detr/main.py --weight_decay 1e-4 (AdamW, build_ACT_model_and_optimizer)
     batch_size: int = 8  # README --batch_size 8
-    train_steps: int = 20000  # README --num_epochs 2000 = 20 000 steps for 80 training demos (see above); × profile.train_scale
+    # CPU budget: README --num_epochs 2000 = 20 000 steps for 80 training demos (see above) → 9000, ≈ 30 min
+    # at 0.196 s/step (2 threads, idle, measured 2026-12-15; 1 thread under load: 0.44 s); × profile.train_scale
+    train_steps: int = 9000
     seed: int = 0  # README --seed 0
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code
 
