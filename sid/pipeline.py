@@ -64,6 +64,9 @@ class Stats:
     field_capped: int = 0
     stages_terminated: int = 0
     routes: dict = field(default_factory=lambda: {"policy": 0, "field": 0, "recovery": 0})
+    # ‖f‖ (σ units) where each field call handed over to the policy, and the stage it was in: how
+    # far from the demos' approach states the policy started (ε_field bounds it unless capped)
+    handovers: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -156,6 +159,7 @@ class SIDController:
             action, norm = self._field_action(c, ee, T_ee_c)
             if norm < cfg.eps_field or self.field_count >= cfg.field_step_cap:
                 self.stats.field_capped += int(norm >= cfg.eps_field)
+                self.stats.handovers.append([self.stage, round(norm, 3)])
                 self.mode, self.slid = "policy", True  # converged (or capped): hand over at this very state
                 return None
             return {"action": action, "terminate": False}

@@ -161,6 +161,7 @@ def test_open_loop_slides_then_runs_the_policy_then_returns_between_stages():
     outs = [ctrl.act(_obs(ee)) for _ in range(25)]
     kinds = [k for k, _ in s.log]
     assert kinds[:3] == ["field"] * 3 and kinds[3] == "policy"  # field until ‖f‖ < ε_field, then the policy
+    assert ctrl.stats.handovers[0] == [0, 0.01]  # the handover is recorded with its stage and ‖f‖
     assert ctrl.stats.stages_terminated >= 1 and ctrl.stage >= 1
     assert ("field", 1) in s.log  # stage b starts with the field again, after the return to T_init
     assert not any(o["terminate"] for o in outs[:10])
