@@ -6,7 +6,8 @@
 Runs episode ``index`` of (task, setting, the method's stream, base seed) exactly as ``bench run``
 does (same episode seed, same checkpoint: it must exist or it is trained first) and prints one line
 whenever the controller's (stage, mode) changes or the policy is queried: the step, the stage and
-mode, p_ID, the env's stage flags, the TCP position, the executed part of the chunk's termination
+mode, p_ID, the env's stage flags, the TCP position, the joint positions of the scene's articulated
+objects, the executed part of the chunk's termination
 and gripper dimensions, and the ground-truth distance (σ units) from the stage target's
 object-in-camera pose to its nearest demo approach state: how far from the demos the policy was
 asked to act. Ends with the controller's stats (routes, field calls, handovers). A debugging tool:
@@ -79,6 +80,7 @@ def main() -> int:
 
     ctrl.policy_fn, ctrl.id_fn = traced_chunk, traced_id
     print(f"{args.method} {args.task} {args.setting}@{stream} index {args.index} seed {seed} (base {args.seed})")
+    arts = {k: a for k, a in u.scene.articulations.items() if a is not u.agent.robot}
     prev = None
     for t in range(u.max_steps):
         obs = observe(env, raw)
@@ -88,6 +90,8 @@ def main() -> int:
         state = (ctrl.stage, ctrl.mode)
         if state != prev or "chunk" in last:
             line = f"{t:4d} stage {ctrl.stage} {ctrl.mode:8s} flags {flags} tcp {np.round(obs['proprio']['ee_pose'][:3, 3], 3)}"
+            for name, art in arts.items():  # the scene's articulated objects (drawers, the box's flap)
+                line += f" {name} q {np.round(art.get_qpos()[0].cpu().numpy(), 2).tolist()}"
             if "p_id" in last:
                 line += f" p_ID {last.pop('p_id'):.2f}"
             if "chunk" in last:
