@@ -74,6 +74,12 @@ class SIDConfig:
 
     # ---------------------------------------------------------------- inference (§III-E, Alg. 1–2)
     eps_term: float = 0.5  # termination dimension is trained on {0, 1}
+    # TermDim(A_t): "first" = the chunk's first step, the termination of the state just observed; a
+    # later step above ε_term only cuts the executed part there, so the next query decides on a
+    # fresh observation. "chunk" = terminate at the first executed step above ε_term (a prediction):
+    # it ended open_drawer halfway through the pull, where the wrist view of the handle does not
+    # change, so the end's timing is not observable (base seed 0: ood 5/10 with "chunk").
+    term_from: str = "first"
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
@@ -89,7 +95,7 @@ class SIDConfig:
     def train_dict(self) -> dict:
         """The part that defines training (SID-open and SID-closed share it, and one checkpoint)."""
         d = self.to_dict()
-        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "eps_id", "eps_pose",
+        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from", "eps_id", "eps_pose",
                   "max_recoveries", "look_speed", "look_turn", "perception"):
             d.pop(k)
         return d

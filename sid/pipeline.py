@@ -191,7 +191,13 @@ class SIDController:
         chunk = self.policy_fn(c, width, self.stage)
         self.slid = False
         self.stats.policy_queries += 1
-        self.queue = list(chunk[: self.cfg.n_exec])
+        queue = list(chunk[: self.cfg.n_exec])
+        if self.cfg.term_from == "first":  # see SIDConfig.term_from
+            later = [k for k in range(1, len(queue)) if queue[k][10] > self.cfg.eps_term]
+            queue = queue[: later[0]] if later else queue
+            for a in queue[1:]:
+                a[10] = 0.0
+        self.queue = queue
         return self._pop(ee)
 
     def _pop(self, ee: np.ndarray) -> dict:

@@ -128,6 +128,7 @@ class _Script:
     def __init__(self, field_norms, p_ids, terms):
         self.field_norms, self.p_ids, self.terms = list(field_norms), list(p_ids), list(terms)
         self.log = []
+        self.ended = False
 
     def canon(self, obs, key):
         return Canonical(np.zeros((10, 3)), np.zeros((10, 3)), np.eye(4) @ _pose(p=(0, 0, 0.3)), 0.9, False)
@@ -141,8 +142,10 @@ class _Script:
         self.log.append(("policy", stage))
         chunk = np.zeros((16, 11))
         chunk[:, 3], chunk[:, 7], chunk[:, 9] = 1.0, 1.0, 1.0  # identity rot6d, gripper open
-        if self.terms and self.terms.pop(0):
-            chunk[2, 10] = 1.0
+        if self.ended:  # the query after a chunk that planned the end: the stage is done now
+            chunk[:, 10], self.ended = 1.0, False
+        elif self.terms and self.terms.pop(0):
+            chunk[2:, 10], self.ended = 1.0, True  # the end planned 2 steps ahead (the step target)
         return chunk
 
     def p_id(self, c, width, stage):
@@ -176,6 +179,22 @@ def test_closed_loop_checks_p_id_at_every_query():
     assert [k for k, _ in s.log][:3] == ["field", "field", "policy"]
     assert ctrl.stats.routes["field"] == 1 and ctrl.stats.routes["policy"] >= 2
     assert outs[-1]["terminate"]  # the single stage terminated: the episode ends
+
+
+def test_termination_is_decided_on_the_observed_state():
+    """term_from="first": an end planned 2 steps ahead cuts the executed chunk there and the next
+    query's first step decides (so a state that does not look finished goes on); term_from="chunk"
+    ends at the planned step itself."""
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    for mode, confirmed in (("first", True), ("first", False), ("chunk", False)):
+        s = _Script(field_norms=[0.01], p_ids=[], terms=[True])
+        ctrl = SIDController(replace(SIDConfig(), term_from=mode), False, ["a"], s.canon, s.field, s.policy, s.p_id)
+        ctrl.act(_obs(ee))  # the field converges at once; the first chunk plans the end at its step 2
+        s.ended = confirmed  # what the query at that step will see
+        outs = [ctrl.act(_obs(ee)) for _ in range(3)]
+        ends = mode == "chunk" or confirmed
+        assert [o["terminate"] for o in outs][:2] == [False, ends], (mode, confirmed)
+        assert [k for k, _ in s.log].count("policy") == (1 if mode == "chunk" else 2)
 
 
 def test_segment_erosion_and_fragments():
