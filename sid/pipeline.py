@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sid.data import GRIPPER_DIM, TERM_DIM
 from sid.motion_field import camera_motion_for, ee_motion_for
 from sid.se3 import apply_twist
 from tasks.geometry import ee_pose_action, rot6d_to_matrix, so3_exp, so3_log
@@ -111,7 +112,7 @@ class SIDController:
         T = np.eye(4)
         T[:3, 3] = a[:3]
         T[:3, :3] = rot6d_to_matrix(a[3:9])
-        return T, float(a[9]), float(a[10])
+        return T, float(a[GRIPPER_DIM]), float(a[TERM_DIM])
 
     def _next_stage(self) -> None:
         self.stats.stages_terminated += 1
@@ -192,11 +193,9 @@ class SIDController:
         self.slid = False
         self.stats.policy_queries += 1
         queue = list(chunk[: self.cfg.n_exec])
-        if self.cfg.term_from == "first":  # see SIDConfig.term_from
-            later = [k for k in range(1, len(queue)) if queue[k][10] > self.cfg.eps_term]
+        if self.cfg.term_from == "first":  # see SIDConfig.term_from: a planned end cuts the chunk there
+            later = [k for k in range(1, len(queue)) if queue[k][TERM_DIM] > self.cfg.eps_term]
             queue = queue[: later[0]] if later else queue
-            for a in queue[1:]:
-                a[10] = 0.0
         self.queue = queue
         return self._pop(ee)
 
