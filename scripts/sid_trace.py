@@ -1,17 +1,17 @@
 """Trace one SID episode step by step: what the controller decided and where the robot was.
 
     .venv/bin/python scripts/sid_trace.py --task pnp_box --setting ood --index 0 [--seed 0]
-                                          [--method sid-closed] [--profile paper] [--every 1]
+                                          [--method sid-closed] [--profile paper]
 
 Runs episode ``index`` of (task, setting, the method's stream, base seed) exactly as ``bench run``
 does (same episode seed, same checkpoint: it must exist or it is trained first) and prints one line
 whenever the controller's (stage, mode) changes or the policy is queried: the step, the stage and
 mode, p_ID, the env's stage flags, the TCP position, the joint positions of the scene's articulated
-objects, the executed part of the chunk's termination
-and gripper dimensions, and the ground-truth distance (σ units) from the stage target's
-object-in-camera pose to its nearest demo approach state: how far from the demos the policy was
-asked to act. Ends with the controller's stats (routes, field calls, handovers). A debugging tool:
-it reads privileged state for the printout only; nothing it prints reaches the method.
+objects, the executed part of the chunk's termination and gripper dimensions, and the ground-truth
+distance (σ units) from the stage target's object-in-camera pose to its nearest demo approach state:
+how far from the demos the policy was asked to act. Ends with the controller's stats (routes, field
+calls, handovers). A debugging tool: it reads privileged state for the printout only; nothing it
+prints reaches the method.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ def main() -> int:
     from bench.observations import make_observer
     from bench.registry import load_method
     from bench.seeding import episode_seed
+    from sid.data import GRIPPER_DIM, TERM_DIM
     from sid.se3 import nearest
 
     ap = argparse.ArgumentParser()
@@ -96,7 +97,7 @@ def main() -> int:
                 line += f" p_ID {last.pop('p_id'):.2f}"
             if "chunk" in last:
                 a = last.pop("chunk")[: cfg.n_exec]
-                line += f" term {np.round(a[:, 10], 2).tolist()} grip {np.round(a[:, 9], 1).tolist()}"
+                line += f" term {np.round(a[:, TERM_DIM], 2).tolist()} grip {np.round(a[:, GRIPPER_DIM], 1).tolist()}"
                 s = min(ctrl.stage, len(meta["stage_keys"]) - 1)
                 x = np.asarray(obs["object_poses"]["objects"][meta["stage_keys"][s]])
                 j, d = nearest(x, np.asarray(meta["X_demo"][s]), cfg.sigma_p, cfg.sigma_r, meta["symmetries"][s])
