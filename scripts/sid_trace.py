@@ -70,13 +70,13 @@ def main() -> int:
     last: dict = {}
     chunk_fn, id_fn = ctrl.policy_fn, ctrl.id_fn
 
-    def traced_chunk(c, width, stage):
-        a = chunk_fn(c, width, stage)
-        last["chunk"] = a
+    def traced_chunk(c, width, stage, progress):
+        a = chunk_fn(c, width, stage, progress)
+        last["chunk"], last["progress"] = a, progress
         return a
 
-    def traced_id(c, width, stage):
-        last["p_id"] = id_fn(c, width, stage)
+    def traced_id(c, width, stage, progress):
+        last["p_id"] = id_fn(c, width, stage, progress)
         return last["p_id"]
 
     ctrl.policy_fn, ctrl.id_fn = traced_chunk, traced_id

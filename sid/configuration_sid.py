@@ -60,6 +60,11 @@ class SIDConfig:
     n_exec: int = 8  # chunk steps executed before the next query (closed loop re-checks p_ID then)
     point_dims: tuple[int, ...] = (64, 128, 256)  # PointNet per-point MLP (as DP3's encoder)
     task_embed: int = 32
+    # Our addition to the paper's o_t = (P_t, g_t): "grasp_odometry" = the EE motion since the
+    # gripper last closed in this stage (sid/data.py). Without it the policy cannot see how far a
+    # pull or a lift has gone (the wrist view of target ∪ hand does not change then), and the stage's
+    # end was never seen (pnp_box pick, base seed 0, session 4). "none" = the paper's input.
+    progress_input: str = "grasp_odometry"
     velocity_hidden: int = 512
     velocity_layers: int = 3
     flow_steps: int = 10  # Euler steps from τ = 0 to 1 at inference

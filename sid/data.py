@@ -18,6 +18,13 @@ gets T_aug(t) = pert(s(t)·ξ_j) and its chunk a_aug = T_aug(t+i)⁻¹ a_{t+i} T
 negatives for the ID head: an independent outer-range perturbation per frame, anywhere along the
 segments (approach and after contact alike), whenever the target is not held.
 
+The progress input (``SIDConfig.progress_input``, our addition to the paper's o_t = (P_t, g_t)):
+the EE motion since the gripper last closed in the current stage, T_close⁻¹·T_now, zero (with a
+zero flag) before any close. While the hand pulls a handle or lifts a grasped object the segmented
+view of target ∪ hand does not change, so how far that motion has gone is not in o_t; this
+odometry is, and it is the same for every placement (a motion in the hand's own frame).
+Augmented frames use the perturbed poses at both ends: T_close·T_aug(close) and T_now·T_aug(t).
+
 Only the target's points move (reprojection, frustum-culled); the hand's stay. Culled points are
 masked out, and the encoder max-pools over valid points only, which equals resampling the
 survivors to a fixed count (a max over a set ignores duplicates).
@@ -37,6 +44,32 @@ from tasks.geometry import inv, rot6d
 
 ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
 GRIPPER_DIM, TERM_DIM = 9, 10
+PROGRESS_DIM = 10  # closed-in-this-stage flag, translation / 10 cm, rot6d − rot6d(I)
+_ROT6D_I = rot6d(np.eye(3))
+
+
+def grasp_odometry(T_close: np.ndarray | None, T_now: np.ndarray) -> np.ndarray:
+    """The progress input of one state (module docstring): T_close⁻¹·T_now as (flag, xyz / 0.1 m,
+    rot6d − rot6d(I)); zeros when the gripper has not closed in this stage (``T_close`` None)."""
+    out = np.zeros(PROGRESS_DIM, np.float32)
+    if T_close is not None:
+        d = inv(T_close) @ T_now
+        out[0] = 1.0
+        out[1:4] = d[:3, 3] / 0.1
+        out[4:] = rot6d(d[:3, :3]) - _ROT6D_I
+    return out
+
+
+def close_steps(grip_cmd: np.ndarray, start: int, end: int) -> np.ndarray:
+    """For each step t of [start, end]: the last step c ∈ (start, t] whose gripper command closed
+    (open > 0 at c − 1, closed ≤ 0 at c), or −1. A grasp held from an earlier stage is no close."""
+    out = np.full(end - start + 1, -1, np.int64)
+    last = -1
+    for t in range(start, end + 1):
+        if t > start and grip_cmd[t - 1] > 0 >= grip_cmd[t]:
+            last = t
+        out[t - start] = last
+    return out
 
 
 class SIDDataError(Exception):
@@ -63,9 +96,11 @@ class Frames:
     width: np.ndarray  # (F,)
     task: np.ndarray  # (F,) stage index (= task key index)
     t: np.ndarray  # (F,) step within its demo
+    close: np.ndarray  # (F,) the step the gripper last closed in the frame's stage (close_steps), or −1
     seg: np.ndarray  # (F,) index into segments
     segments: list[StageSegment]
     actions: list[np.ndarray]  # per demo (T, 4, 4) float64 relative EE actions
+    ee: list[np.ndarray]  # per demo (T, 4, 4) float64 EE poses
     grip_cmd: list[np.ndarray]  # per demo (T,)
     T_ee_c: list[np.ndarray]  # per demo (4, 4)
     obj_in_cam: list[np.ndarray]  # per demo (T, K, 4, 4)
@@ -76,8 +111,8 @@ class Frames:
 
 def load_frames(h5_path, stage_keys: list[str]) -> Frames:
     """Read a demo set's trajectories and cut them into stage segments with the keyframe heuristic."""
-    target, target_ok, hand, hand_ok, width, task, tt, segi = [], [], [], [], [], [], [], []
-    segments, actions, grip_cmd, T_ee_c, obj_in_cam, first_counts = [], [], [], [], [], []
+    target, target_ok, hand, hand_ok, width, task, tt, segi, close = [], [], [], [], [], [], [], [], []
+    segments, actions, ees, grip_cmd, T_ee_c, obj_in_cam, first_counts = [], [], [], [], [], [], []
     labels: list[str] = []
     with h5py.File(h5_path, "r") as f:
         names = sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1]))
@@ -98,6 +133,7 @@ def load_frames(h5_path, stage_keys: list[str]) -> Frames:
                 raise SIDDataError(f"{name}: the keyframe heuristic found {len(seg.reach)} stages and the demo has "
                                    f"{len(term)} termination flags; the task has {n_st}")
             actions.append(g["rel_action"][:].astype(np.float64))
+            ees.append(ee)
             grip_cmd.append(g["gripper_cmd"][:].astype(np.float64))
             T_ee_c.append(g["T_ee_c"][:].astype(np.float64))
             obj_in_cam.append(g["obj_in_cam"][:].astype(np.float64))
@@ -110,6 +146,7 @@ def load_frames(h5_path, stage_keys: list[str]) -> Frames:
                     raise SIDDataError(f"{name} stage {s}: reach [{a}, {r}] does not end before termination at {e}")
                 segments.append(StageSegment(d, s, int(a), int(r), e))
                 k = labels.index(key)
+                close.extend(close_steps(grip_cmd[-1], a, e))
                 for t in range(a, e + 1):
                     held = int(grasped[t])
                     target.append(pts[t, k])
@@ -122,8 +159,8 @@ def load_frames(h5_path, stage_keys: list[str]) -> Frames:
                     tt.append(t)
                     segi.append(len(segments) - 1)
     return Frames(np.stack(target), np.array(target_ok), np.stack(hand), np.array(hand_ok, bool),
-                  np.array(width, np.float32), np.array(task, np.int64), np.array(tt), np.array(segi),
-                  segments, actions, grip_cmd, T_ee_c, obj_in_cam, first_counts, labels, list(stage_keys))
+                  np.array(width, np.float32), np.array(task, np.int64), np.array(tt), np.array(close, np.int64),
+                  np.array(segi), segments, actions, ees, grip_cmd, T_ee_c, obj_in_cam, first_counts, labels, list(stage_keys))
 
 
 def encode_actions(rel: np.ndarray, grip: np.ndarray, term: np.ndarray) -> np.ndarray:
@@ -180,8 +217,11 @@ class Augmenter:
             term = ((k >= segs[b].end) if cfg.term_target == "step" else (k == segs[b].end)).astype(np.float64)
             acts[b] = encode_actions(a, f.grip_cmd[d][st], term)
         pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs])
+        c = f.close[rows]
+        T_aug_close = _perturbation(decay(c, start, rend, cfg.id_schedule)[:, None] * xi)
         return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
-                "pad": self.pad[rows], "rows": rows, "T_aug": T_aug}
+                "pad": self.pad[rows], "progress": self._progress(rows, T_aug_close, T_aug[:, 0]), "rows": rows,
+                "T_aug": T_aug}
 
     def ood_batch(self, B: int) -> dict:
         f, cfg, rng = self.f, self.cfg, self.rng
@@ -190,7 +230,20 @@ class Augmenter:
         xi = _sample_scaled(B, cfg.id_max_trans, cfg.id_max_rot, cfg.ood_outer[0], cfg.ood_outer[1], rng)
         T_aug = _perturbation(xi)
         pts, mask = self._observation(rows, T_aug, [f.segments[s].demo for s in f.seg[rows]])
-        return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "rows": rows, "T_aug": T_aug}
+        T_close = np.broadcast_to(np.eye(4), T_aug.shape)  # a disturbance moves the hand now, not at the grasp
+        return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows],
+                "progress": self._progress(rows, T_close, T_aug), "rows": rows, "T_aug": T_aug}
+
+    def _progress(self, rows: np.ndarray, T_aug_close: np.ndarray, T_aug_now: np.ndarray) -> np.ndarray:
+        """(B, PROGRESS_DIM) grasp odometry of frames ``rows`` seen from the perturbed EE poses."""
+        f = self.f
+        out = np.zeros((len(rows), PROGRESS_DIM), np.float32)
+        for b, r in enumerate(rows):
+            c = f.close[r]
+            if c >= 0:
+                ee = f.ee[f.segments[f.seg[r]].demo]
+                out[b] = grasp_odometry(ee[c] @ T_aug_close[b], ee[f.t[r]] @ T_aug_now[b])
+        return out
 
     def _observation(self, rows: np.ndarray, T_aug: np.ndarray, demos: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Policy input (B, N, 4) = [xyz, is_target] and validity mask (B, N) for frames ``rows``

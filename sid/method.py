@@ -27,7 +27,7 @@ from sid.data import Augmenter, load_frames, policy_input
 from sid.modeling_sid import FieldNet, SIDPolicyNet
 from sid.perception import Canonicaliser
 from sid.pipeline import SIDController
-from sid.training import Omega, demo_states, field_input, fit_omega, ood_start_views, train_field, train_policy
+from sid.training import Omega, build_policy, demo_states, field_input, fit_omega, ood_start_views, train_field, train_policy
 
 CORRUPTED_SETTINGS = ("clutter", "dynamic")  # DESIGN.md §7: segmentation corruption ON there
 
@@ -72,8 +72,7 @@ def _save(path: Path, meta: dict, field: FieldNet, policy: SIDPolicyNet, curves:
 
 def _nets(meta: dict, cfg: SIDConfig) -> tuple[FieldNet, SIDPolicyNet]:
     n = len(meta["stage_keys"])
-    return (FieldNet(n, cfg.field_hidden, cfg.field_layers),
-            SIDPolicyNet(n, cfg.horizon, 11, cfg.point_dims, cfg.task_embed, cfg.velocity_hidden, cfg.velocity_layers))
+    return FieldNet(n, cfg.field_hidden, cfg.field_layers), build_policy(n, cfg)
 
 
 def load_model(path: Path, cfg: SIDConfig, demo_set: str) -> SIDModel:
@@ -141,22 +140,23 @@ class SIDPolicy:
                                   self._chunk, self._p_id)
         self._cache = None
 
-    def _cond(self, c, width: float, stage: int) -> torch.Tensor:
-        if self._cache is not None and self._cache[0] is c:
-            return self._cache[1]
+    def _cond(self, c, width: float, stage: int, progress: np.ndarray) -> torch.Tensor:
+        if self._cache is not None and self._cache[0] is c and np.array_equal(self._cache[1], progress):
+            return self._cache[2]  # p_ID and the chunk of one observation share the encoder pass
         pts, mask = policy_input(c.target, c.hand, self.cfg, self.rng)
         with torch.no_grad():
             cond = self.model.policy.condition(torch.from_numpy(pts), torch.from_numpy(mask),
-                                               torch.tensor([width], dtype=torch.float32), torch.tensor([stage]))
-        self._cache = (c, cond)
+                                               torch.tensor([width], dtype=torch.float32), torch.tensor([stage]),
+                                               torch.from_numpy(progress)[None])
+        self._cache = (c, progress, cond)
         return cond
 
-    def _p_id(self, c, width: float, stage: int) -> float:
+    def _p_id(self, c, width: float, stage: int, progress: np.ndarray) -> float:
         with torch.no_grad():
-            return float(torch.sigmoid(self.model.policy.id_logit(self._cond(c, width, stage)))[0])
+            return float(torch.sigmoid(self.model.policy.id_logit(self._cond(c, width, stage, progress)))[0])
 
-    def _chunk(self, c, width: float, stage: int) -> np.ndarray:
-        a = self.model.policy.sample(self._cond(c, width, stage), self.cfg.flow_steps, generator=self.gen,
+    def _chunk(self, c, width: float, stage: int, progress: np.ndarray) -> np.ndarray:
+        a = self.model.policy.sample(self._cond(c, width, stage, progress), self.cfg.flow_steps, generator=self.gen,
                                      clip=self.model.clip)
         return self.model.norm.unnormalize("action", a)[0].numpy().astype(np.float64)
 

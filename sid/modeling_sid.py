@@ -55,18 +55,25 @@ def _mlp(d_in: int, hidden: int, layers: int, d_out: int) -> nn.Sequential:
 
 class SIDPolicyNet(nn.Module):
     def __init__(self, n_tasks: int, horizon: int, action_dim: int, point_dims=(64, 128, 256), task_embed: int = 32,
-                 hidden: int = 512, layers: int = 3):
+                 hidden: int = 512, layers: int = 3, progress_dim: int = 0):
         super().__init__()
         self.horizon, self.action_dim = horizon, action_dim
         self.encoder = PointEncoder(4, tuple(point_dims))
         self.width = nn.Sequential(nn.Linear(1, 32), nn.ReLU())
         self.task = nn.Embedding(n_tasks, task_embed)
-        self.cond_dim = self.encoder.out_dim + 32 + task_embed
+        # the progress input (sid/data.py: grasp odometry); 0 = the paper's o_t = (P_t, g_t) only
+        self.progress = nn.Sequential(nn.Linear(progress_dim, 32), nn.ReLU()) if progress_dim else None
+        self.cond_dim = self.encoder.out_dim + 32 + task_embed + (32 if progress_dim else 0)
         self.velocity = _mlp(horizon * action_dim + self.cond_dim + 32, hidden, layers, horizon * action_dim)
         self.id_head = _mlp(self.cond_dim, 128, 2, 1)
 
-    def condition(self, points, mask, width, task) -> torch.Tensor:
-        return torch.cat([self.encoder(points, mask), self.width(width[:, None] * 10.0), self.task(task)], dim=1)
+    def condition(self, points, mask, width, task, progress: torch.Tensor | None = None) -> torch.Tensor:
+        parts = [self.encoder(points, mask), self.width(width[:, None] * 10.0), self.task(task)]
+        if self.progress is not None:
+            if progress is None:
+                raise ValueError("this policy was built with a progress input; pass progress (B, progress_dim)")
+            parts.append(self.progress(progress))
+        return torch.cat(parts, dim=1)
 
     def denoise(self, a_tau: torch.Tensor, tau: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         """D_θ(A^τ, τ, o, k): the network's estimate of the clean chunk A."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sid.data import GRIPPER_DIM, TERM_DIM
+from sid.data import GRIPPER_DIM, TERM_DIM, grasp_odometry
 from sid.motion_field import camera_motion_for, ee_motion_for
 from sid.se3 import apply_twist
 from tasks.geometry import ee_pose_action, rot6d_to_matrix, so3_exp, so3_log
@@ -77,7 +77,9 @@ class SIDController:
     """The per-episode state machine of both pipelines (see the module docstring).
 
     ``canon(obs, key) -> Canonical``; ``field(x, k) -> σ-normalised step (6,)``;
-    ``policy(canonical, width, stage) -> (chunk (H, 11) unnormalised, p_ID)``."""
+    ``policy(canonical, width, stage, progress) -> chunk (H, 11) unnormalised``;
+    ``id_fn(canonical, width, stage, progress) -> p_ID``; ``progress`` = :func:`grasp_odometry`
+    from the EE pose where this stage's policy last closed the gripper."""
 
     def __init__(self, cfg, closed: bool, stage_keys: list[str], canon: Callable, field_fn: Callable,
                  policy_fn: Callable, id_fn: Callable):
@@ -88,6 +90,7 @@ class SIDController:
         self.T_init: np.ndarray | None = None
         self.queue: list[np.ndarray] = []
         self.grip = GRIPPER_OPEN
+        self.T_close: np.ndarray | None = None  # EE pose where the gripper last closed in this stage
         self.stage_recoveries = 0
         self.field_count = 0
         self.slid = False  # the field converged at the current state and no policy step has run since
@@ -118,6 +121,7 @@ class SIDController:
         self.stats.stages_terminated += 1
         self.stage += 1
         self.queue = []
+        self.T_close = None
         self.stage_recoveries = 0
         self.mode = "done" if self.stage >= len(self.keys) else "return"
 
@@ -173,7 +177,7 @@ class SIDController:
                 if self.mode == "field":
                     return None
             return self._query(c, width, ee)
-        p_id = self.id_fn(c, width, self.stage)
+        p_id = self.id_fn(c, width, self.stage, grasp_odometry(self.T_close, ee))
         r = route(p_id, c.x is not None, c.score, c.grasped, cfg, self.stage_recoveries, self.slid)
         self.stats.routes[r] += 1
         if r == "policy":
@@ -189,7 +193,7 @@ class SIDController:
         return None
 
     def _query(self, c, width: float, ee: np.ndarray) -> dict:
-        chunk = self.policy_fn(c, width, self.stage)
+        chunk = self.policy_fn(c, width, self.stage, grasp_odometry(self.T_close, ee))
         self.slid = False
         self.stats.policy_queries += 1
         queue = list(chunk[: self.cfg.n_exec])
@@ -203,7 +207,10 @@ class SIDController:
         T, grip, term = self._decode(self.queue.pop(0))
         # the demos' gripper command is binary (open +1 / closed −1): a sampled value in between
         # would half-close the fingers into a grasp the policy never saw, so it is thresholded at 0
-        self.grip = GRIPPER_OPEN if grip > 0 else -GRIPPER_OPEN
+        new = GRIPPER_OPEN if grip > 0 else -GRIPPER_OPEN
+        if self.grip > 0 > new:
+            self.T_close = ee.copy()
+        self.grip = new
         action = ee_pose_action(ee @ T, self.grip)
         if term > self.cfg.eps_term:
             self._next_stage()

@@ -16,7 +16,7 @@ import torch
 
 from bench.dataset import Normalizer
 from sid.configuration_sid import SIDConfig
-from sid.data import ACTION_DIM, GRIPPER_DIM, TERM_DIM, Augmenter, Frames
+from sid.data import ACTION_DIM, GRIPPER_DIM, PROGRESS_DIM, TERM_DIM, Augmenter, Frames
 from sid.modeling_sid import FieldNet, SIDPolicyNet
 from sid.motion_field import field_targets, sample_domain
 from tasks.geometry import rot6d, so3_exp, so3_log
@@ -146,6 +146,16 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
     return net, curve
 
 
+PROGRESS_INPUTS = {"none": 0, "grasp_odometry": PROGRESS_DIM}  # SIDConfig.progress_input → input width
+
+
+def build_policy(n_tasks: int, cfg: SIDConfig) -> SIDPolicyNet:
+    if cfg.progress_input not in PROGRESS_INPUTS:
+        raise ValueError(f"progress_input {cfg.progress_input!r}: expected one of {sorted(PROGRESS_INPUTS)}")
+    return SIDPolicyNet(n_tasks, cfg.horizon, ACTION_DIM, cfg.point_dims, cfg.task_embed, cfg.velocity_hidden,
+                        cfg.velocity_layers, PROGRESS_INPUTS[cfg.progress_input])
+
+
 def action_stats(aug: Augmenter, n: int = 4096) -> dict:
     """Per-dimension mean/std of augmented action chunks (std floored at 0.01: constant dims), and
     their min/max (the sampler's clip range). The gripper command (±1) and the termination target
@@ -180,7 +190,7 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
     torch.manual_seed(seed)
     stats = action_stats(aug)
     norm = Normalizer(stats)
-    net = SIDPolicyNet(n_tasks, cfg.horizon, 11, cfg.point_dims, cfg.task_embed, cfg.velocity_hidden, cfg.velocity_layers)
+    net = build_policy(n_tasks, cfg)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     warm = max(1, steps // 20)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps)))
@@ -190,10 +200,10 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
     t0 = time.time()
     for step in range(steps):
         idb, odb = _tensors(aug.id_batch(cfg.batch)), _tensors(aug.ood_batch(cfg.ood_batch))
-        cond = net.condition(idb["points"], idb["mask"], idb["width"], idb["task"])
+        cond = net.condition(idb["points"], idb["mask"], idb["width"], idb["task"], idb["progress"])
         flow = net.flow_loss(cond, norm.normalize("action", idb["action"]), flow_weight(idb["pad"], cfg.term_target), generator=g)
         with torch.no_grad():  # the head sees the encoder's feature through a stop-gradient anyway
-            cond_ood = net.condition(odb["points"], odb["mask"], odb["width"], odb["task"])
+            cond_ood = net.condition(odb["points"], odb["mask"], odb["width"], odb["task"], odb["progress"])
         logits = torch.cat([net.id_logit(cond), net.id_logit(cond_ood)])
         labels = torch.cat([torch.ones(len(cond)), torch.zeros(len(cond_ood))])
         head = bce(logits, labels)

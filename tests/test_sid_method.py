@@ -11,13 +11,13 @@ import pytest
 import torch
 
 from sid.configuration_sid import SIDConfig
-from sid.data import TERM_DIM, Augmenter, Frames, StageSegment
+from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
 from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment
 from sid.pipeline import SIDController, route
 from sid.reproject import perturbation_magnitude
 from sid.training import flow_weight
-from tasks.geometry import inv, rot6d_to_matrix, so3_exp, transform_points
+from tasks.geometry import inv, rot6d, rot6d_to_matrix, so3_exp, transform_points
 
 K = np.array([[192.0, 0, 192.0], [0, 192.0, 192.0], [0, 0, 1]])
 
@@ -39,10 +39,12 @@ def _synthetic_frames(T: int = 30) -> tuple[Frames, np.ndarray, np.ndarray, np.n
     cam = ee[:T] @ T_ee_c
     target = np.stack([np.repeat(transform_points(inv(c), obj_w[None]), 8, axis=0) for c in cam]).astype(np.float32)
     actions = inv(ee[:T]) @ ee[1:]
+    grip = np.where(np.arange(T) >= 24, -1.0, 1.0)  # the gripper closes at step 24, after the approach
     frames = Frames(target=target, target_ok=np.ones(T, bool), hand=np.zeros((T, 2, 8, 3), np.float32),
                     hand_ok=np.array([[True, False]] * T), width=np.full(T, 0.08, np.float32),
-                    task=np.zeros(T, np.int64), t=np.arange(T), seg=np.zeros(T, np.int64),
-                    segments=[StageSegment(0, 0, 0, 20, T - 1)], actions=[actions], grip_cmd=[np.ones(T)],
+                    task=np.zeros(T, np.int64), t=np.arange(T), close=close_steps(grip, 0, T - 1),
+                    seg=np.zeros(T, np.int64), segments=[StageSegment(0, 0, 0, 20, T - 1)], actions=[actions],
+                    ee=[ee[:T]], grip_cmd=[grip],
                     T_ee_c=[T_ee_c], obj_in_cam=[np.zeros((T, 1, 4, 4))], first_counts=[np.array([8, 8])],
                     labels=["obj", "gripper"], stage_keys=["obj"])
     return frames, ee, T_ee_c, obj_w
@@ -65,6 +67,12 @@ def test_augmented_batch_is_action_observation_consistent():
         A = _pose(rot6d_to_matrix(a[3:9].astype(np.float64)), a[:3])
         if t + 1 <= frames.segments[0].end:
             assert np.allclose(ee[t] @ T_aug[0] @ A, ee[t + 1] @ T_aug[1], atol=1e-5)
+        # the progress input is the perturbed EE's motion since the close at step 24, zero before it
+        if t >= 24:
+            assert np.allclose(b["progress"][i], grasp_odometry(ee[24], ee[t] @ T_aug[0]), atol=1e-6)
+        else:
+            assert (b["progress"][i] == 0).all()
+    assert (b["rows"] >= 24).any() and (b["rows"] < 24).any()
     # after the approach segment the decaying perturbation is the identity: the demo itself
     late = b["rows"] > frames.segments[0].reach_end
     assert late.any() and np.allclose(b["T_aug"][late][:, 0], np.eye(4), atol=1e-12)
@@ -99,6 +107,22 @@ def test_ood_negatives_move_the_target_beyond_the_id_range():
         assert (ob["points"][i, 8:, :3] == 0).all()  # the hand's points stay
 
 
+def test_close_steps_and_grasp_odometry():
+    g = np.array([1, 1, -1, -1, 1, -1, -1], float)
+    assert close_steps(g, 0, 6).tolist() == [-1, -1, 2, 2, 2, 5, 5]  # the last close so far; a re-open keeps it
+    assert close_steps(g, 2, 6).tolist() == [-1, -1, -1, 5, 5]  # closed since before the stage: no close in it
+    assert (grasp_odometry(None, _pose(p=(1, 2, 3))) == 0).all()
+    T_close = _pose(so3_exp([0.0, 0.0, np.pi / 2]), (0.3, 0.1, 0.2))
+    lift = T_close @ _pose(so3_exp([0.1, 0.0, 0.0]), (0.0, 0.0, -0.05))  # 5 cm back along the hand's z, tilted
+    o = grasp_odometry(T_close, lift)
+    assert o[0] == 1 and np.allclose(o[1:4], [0, 0, -0.5], atol=1e-6)  # in the hand's own frame, / 10 cm
+    R = rot6d_to_matrix(o[4:].astype(np.float64) + rot6d(np.eye(3)))
+    assert np.allclose(R, so3_exp([0.1, 0.0, 0.0]), atol=1e-6)
+    # placement-invariant: the same hand motion after a different grasp pose gives the same input
+    W = _pose(so3_exp([0.3, -0.2, 1.0]), (-0.2, 0.4, 0.1))
+    assert np.allclose(grasp_odometry(W @ T_close, W @ lift), o, atol=1e-6)
+
+
 def test_euler_integration_of_known_fields():
     a0 = torch.randn(5, 3, 2)
     c = torch.randn(5, 3, 2)
@@ -127,7 +151,7 @@ class _Script:
 
     def __init__(self, field_norms, p_ids, terms):
         self.field_norms, self.p_ids, self.terms = list(field_norms), list(p_ids), list(terms)
-        self.log = []
+        self.log, self.progress = [], []
         self.ended = False
 
     def canon(self, obs, key):
@@ -138,8 +162,9 @@ class _Script:
         n = self.field_norms.pop(0) if self.field_norms else 0.0
         return np.array([n, 0, 0, 0, 0, 0])
 
-    def policy(self, c, width, stage):
+    def policy(self, c, width, stage, progress):
         self.log.append(("policy", stage))
+        self.progress.append(progress)
         chunk = np.zeros((16, 11))
         chunk[:, 3], chunk[:, 7], chunk[:, 9] = 1.0, 1.0, 1.0  # identity rot6d, gripper open
         if self.ended:  # the query after a chunk that planned the end: the stage is done now
@@ -148,7 +173,7 @@ class _Script:
             chunk[2:, 10], self.ended = 1.0, True  # the end planned 2 steps ahead (the step target)
         return chunk
 
-    def p_id(self, c, width, stage):
+    def p_id(self, c, width, stage, progress):
         return self.p_ids.pop(0) if self.p_ids else 0.9
 
 
@@ -195,6 +220,41 @@ def test_termination_is_decided_on_the_observed_state():
         ends = mode == "chunk" or confirmed
         assert [o["terminate"] for o in outs][:2] == [False, ends], (mode, confirmed)
         assert [k for k, _ in s.log].count("policy") == (1 if mode == "chunk" else 2)
+
+
+def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
+    """The policy gets zeros until it closes the gripper, then T_close⁻¹·T_now of the measured EE
+    poses; the next stage starts at zero again (a grasp carried over is no close)."""
+    s = _Script(field_norms=[0.01, 0.01], p_ids=[], terms=[])
+    queries = []
+
+    def policy(c, width, stage, progress):
+        queries.append((stage, progress.copy()))
+        chunk = s.policy(c, width, stage, progress)
+        chunk[:, 9] = -1.0  # close at once
+        chunk[:, 10] = 1.0 if len(queries) == 3 else 0.0  # stage 0 ends at its third query
+        return chunk
+
+    cfg = replace(SIDConfig(), n_exec=2)
+    ctrl = SIDController(cfg, False, ["a", "b"], s.canon, s.field, policy, s.p_id)
+    ee0 = _pose(p=(0.3, 0.0, 0.4))
+    ctrl.act(_obs(ee0))  # slide (converged) → first query, closes at ee0
+    ee1 = ee0 @ _pose(p=(0.0, 0.0, -0.03))
+    ctrl.act(_obs(ee1))
+    ctrl.act(_obs(ee1))  # second query, 3 cm after the close along the hand's −z
+    ee2 = ee1 @ _pose(p=(0.0, 0.0, -0.02))
+    ctrl.act(_obs(ee2))
+    ctrl.act(_obs(ee2))  # third query: ends stage 0
+    assert [q[0] for q in queries] == [0, 0, 0]
+    assert (queries[0][1] == 0).all()
+    assert np.allclose(queries[1][1], grasp_odometry(ee0, ee1)) and np.isclose(queries[1][1][3], -0.3)
+    assert np.allclose(queries[2][1], grasp_odometry(ee0, ee2))
+    assert ctrl.stage == 1 and ctrl.T_close is None
+    for _ in range(120):  # back to the look pose, slide, then stage 1's first query
+        ctrl.act(_obs(ee0))
+        if len(queries) > 3:
+            break
+    assert queries[3][0] == 1 and (queries[3][1] == 0).all()
 
 
 def test_segment_erosion_and_fragments():
