@@ -91,6 +91,7 @@ class SIDController:
         self.queue: list[np.ndarray] = []
         self.grip = GRIPPER_OPEN
         self.T_close: np.ndarray | None = None  # EE pose where the gripper last closed in this stage
+        self.stage_popped = False  # a policy command has run in this stage (a close needs an open before it)
         self.stage_recoveries = 0
         self.field_count = 0
         self.slid = False  # the field converged at the current state and no policy step has run since
@@ -121,7 +122,7 @@ class SIDController:
         self.stats.stages_terminated += 1
         self.stage += 1
         self.queue = []
-        self.T_close = None
+        self.T_close, self.stage_popped = None, False
         self.stage_recoveries = 0
         self.mode = "done" if self.stage >= len(self.keys) else "return"
 
@@ -208,9 +209,11 @@ class SIDController:
         # the demos' gripper command is binary (open +1 / closed −1): a sampled value in between
         # would half-close the fingers into a grasp the policy never saw, so it is thresholded at 0
         new = GRIPPER_OPEN if grip > 0 else -GRIPPER_OPEN
-        if self.grip > 0 > new:
+        # a close, as sid.data.close_steps counts it: this stage's policy commanded open, now closed
+        # (pnp_box pushes its flap with fingers closed from the first step: that is no grasp)
+        if self.stage_popped and self.grip > 0 > new:
             self.T_close = ee.copy()
-        self.grip = new
+        self.grip, self.stage_popped = new, True
         action = ee_pose_action(ee @ T, self.grip)
         if term > self.cfg.eps_term:
             self._next_stage()

@@ -223,38 +223,42 @@ def test_termination_is_decided_on_the_observed_state():
 
 
 def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
-    """The policy gets zeros until it closes the gripper, then T_close⁻¹·T_now of the measured EE
-    poses; the next stage starts at zero again (a grasp carried over is no close)."""
+    """The policy gets zeros until it closes the gripper after an open command of its own in this
+    stage, then T_close⁻¹·T_now of the measured EE poses; the next stage starts at zero again (a
+    grasp carried over, or fingers closed from the stage's first command, is no close)."""
     s = _Script(field_norms=[0.01, 0.01], p_ids=[], terms=[])
     queries = []
 
     def policy(c, width, stage, progress):
         queries.append((stage, progress.copy()))
         chunk = s.policy(c, width, stage, progress)
-        chunk[:, 9] = -1.0  # close at once
+        chunk[:, 9] = -1.0  # closed (stage 1: from its first command on, which is no close) ...
+        if len(queries) == 1:
+            chunk[0, 9] = 1.0  # ... after one open command in stage 0: a close at the chunk's second step
         chunk[:, 10] = 1.0 if len(queries) == 3 else 0.0  # stage 0 ends at its third query
         return chunk
 
-    cfg = replace(SIDConfig(), n_exec=2)
-    ctrl = SIDController(cfg, False, ["a", "b"], s.canon, s.field, policy, s.p_id)
+    ctrl = SIDController(replace(SIDConfig(), n_exec=2), False, ["a", "b"], s.canon, s.field, policy, s.p_id)
     ee0 = _pose(p=(0.3, 0.0, 0.4))
-    ctrl.act(_obs(ee0))  # slide (converged) → first query, closes at ee0
+    ctrl.act(_obs(ee0))  # slide (converged) → first query, its open command
+    assert ctrl.T_close is None
+    ctrl.act(_obs(ee0))  # its close, at ee0
     ee1 = ee0 @ _pose(p=(0.0, 0.0, -0.03))
-    ctrl.act(_obs(ee1))
     ctrl.act(_obs(ee1))  # second query, 3 cm after the close along the hand's −z
+    ctrl.act(_obs(ee1))
     ee2 = ee1 @ _pose(p=(0.0, 0.0, -0.02))
-    ctrl.act(_obs(ee2))
     ctrl.act(_obs(ee2))  # third query: ends stage 0
     assert [q[0] for q in queries] == [0, 0, 0]
     assert (queries[0][1] == 0).all()
     assert np.allclose(queries[1][1], grasp_odometry(ee0, ee1)) and np.isclose(queries[1][1][3], -0.3)
     assert np.allclose(queries[2][1], grasp_odometry(ee0, ee2))
     assert ctrl.stage == 1 and ctrl.T_close is None
-    for _ in range(120):  # back to the look pose, slide, then stage 1's first query
+    for _ in range(300):  # back to the look pose, slide, then stage 1's queries
         ctrl.act(_obs(ee0))
-        if len(queries) > 3:
+        if len(queries) > 4:
             break
-    assert queries[3][0] == 1 and (queries[3][1] == 0).all()
+    assert [q[0] for q in queries[3:5]] == [1, 1] and all((q[1] == 0).all() for q in queries[3:5])
+    assert ctrl.T_close is None
 
 
 def test_segment_erosion_and_fragments():
