@@ -225,3 +225,9 @@ class SIDClosedNoField(_SID):
     name = "sid-closed-nofield"
     description = "ablation: SID closed-loop with the motion field switched off (the policy starts at the look pose)"
     field_on = False
+
+
+class SIDClosedNoProgress(_SID):
+    name = "sid-closed-noprogress"
+    description = "ablation: SID closed-loop with the paper's policy input only (no grasp odometry; SIDConfig.progress_input)"
+    overrides = {"progress_input": "none"}
