@@ -19,10 +19,13 @@ negatives for the ID head: an independent outer-range perturbation per frame, an
 segments (approach and after contact alike), whenever the target is not held.
 
 The progress input (``SIDConfig.progress_input``, our addition to the paper's o_t = (P_t, g_t)):
-the EE motion since the gripper last closed in the current stage, T_close⁻¹·T_now, zero (with a
-zero flag) before any close. While the hand pulls a handle or lifts a grasped object the segmented
+the EE motion since the gripper last closed in the current stage, T_close⁻¹·T_now, and the time
+since then, zero (with a zero flag) before any close. While the hand pulls a handle or lifts a grasped object the segmented
 view of target ∪ hand does not change, so how far that motion has gone is not in o_t; this
-odometry is, and it is the same for every placement (a motion in the hand's own frame).
+odometry is, and it is the same for every placement (a motion in the hand's own frame). The time
+matters where the hand waits: the expert holds still while its fingers close on a handle
+(open_drawer) and then pulls; with the motion alone those frames all read "no motion yet", and the
+policy held the handle until the timeout (base seed 0, id 3/10 for sid-open).
 Augmented frames use the perturbed poses at both ends: T_close·T_aug(close) and T_now·T_aug(t).
 
 Only the target's points move (reprojection, frustum-culled); the hand's stay. Culled points are
@@ -44,31 +47,36 @@ from tasks.geometry import inv, rot6d
 
 ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
 GRIPPER_DIM, TERM_DIM = 9, 10
-PROGRESS_DIM = 10  # closed-in-this-stage flag, translation / 10 cm, rot6d − rot6d(I)
+PROGRESS_DIM = 11  # closed-in-this-stage flag, translation / 10 cm, rot6d − rot6d(I), time
+PROGRESS_STEPS = 40  # the time since the close saturates at 2 s (20 Hz): longer waits look alike
 _ROT6D_I = rot6d(np.eye(3))
 
 
-def grasp_odometry(T_close: np.ndarray | None, T_now: np.ndarray) -> np.ndarray:
+def grasp_odometry(T_close: np.ndarray | None, T_now: np.ndarray, steps: int = 0) -> np.ndarray:
     """The progress input of one state (module docstring): T_close⁻¹·T_now as (flag, xyz / 0.1 m,
-    rot6d − rot6d(I)); zeros when the gripper has not closed in this stage (``T_close`` None)."""
+    rot6d − rot6d(I)) and ``steps`` control steps since the close, min(steps, 40) / 20; zeros when
+    the gripper has not closed in this stage (``T_close`` None)."""
     out = np.zeros(PROGRESS_DIM, np.float32)
     if T_close is not None:
         d = inv(T_close) @ T_now
         out[0] = 1.0
         out[1:4] = d[:3, 3] / 0.1
-        out[4:] = rot6d(d[:3, :3]) - _ROT6D_I
+        out[4:10] = rot6d(d[:3, :3]) - _ROT6D_I
+        out[10] = min(steps, PROGRESS_STEPS) / 20.0
     return out
 
 
 def close_steps(grip_cmd: np.ndarray, start: int, end: int) -> np.ndarray:
-    """For each step t of [start, end]: the last step c ∈ (start, t] whose gripper command closed
-    (open > 0 at c − 1, closed ≤ 0 at c), or −1. A grasp held from an earlier stage is no close."""
+    """For each step t of [start, end]: the last step c ∈ (start, t) whose gripper command closed
+    (open > 0 at c − 1, closed ≤ 0 at c), or −1. Strictly before t: the observation at step c is
+    taken before its close command runs (as the controller sees it). A grasp held from an earlier
+    stage is no close, nor are fingers closed from the stage's first command on."""
     out = np.full(end - start + 1, -1, np.int64)
     last = -1
     for t in range(start, end + 1):
+        out[t - start] = last
         if t > start and grip_cmd[t - 1] > 0 >= grip_cmd[t]:
             last = t
-        out[t - start] = last
     return out
 
 
@@ -242,7 +250,7 @@ class Augmenter:
             c = f.close[r]
             if c >= 0:
                 ee = f.ee[f.segments[f.seg[r]].demo]
-                out[b] = grasp_odometry(ee[c] @ T_aug_close[b], ee[f.t[r]] @ T_aug_now[b])
+                out[b] = grasp_odometry(ee[c] @ T_aug_close[b], ee[f.t[r]] @ T_aug_now[b], int(f.t[r] - c))
         return out
 
     def _observation(self, rows: np.ndarray, T_aug: np.ndarray, demos: list[int]) -> tuple[np.ndarray, np.ndarray]:

@@ -92,6 +92,8 @@ class SIDController:
         self.grip = GRIPPER_OPEN
         self.T_close: np.ndarray | None = None  # EE pose where the gripper last closed in this stage
         self.stage_popped = False  # a policy command has run in this stage (a close needs an open before it)
+        self.t = 0  # control steps so far (act calls); t_close: the step of the close
+        self.t_close = 0
         self.stage_recoveries = 0
         self.field_count = 0
         self.slid = False  # the field converged at the current state and no policy step has run since
@@ -111,6 +113,9 @@ class SIDController:
         self.stats.field_steps += 1
         self.field_count += 1
         return ee_pose_action(ee @ T, self.grip), float(np.linalg.norm(u))
+
+    def _progress(self, ee: np.ndarray) -> np.ndarray:
+        return grasp_odometry(self.T_close, ee, self.t - self.t_close)
 
     def _decode(self, a: np.ndarray) -> tuple[np.ndarray, float, float]:
         T = np.eye(4)
@@ -133,11 +138,14 @@ class SIDController:
         T_ee_c = np.asarray(obs["wrist_cloud"]["T_ee_c"], dtype=np.float64)
         if self.T_init is None:
             self.T_init = ee.copy()
-        for _ in range(4):  # mode switches that act on this same observation
-            out = self._act(obs, ee, T_ee_c, float(pro["gripper_width"]))
-            if out is not None:
-                return out
-        return {"action": self._hold(ee), "terminate": False}
+        try:
+            for _ in range(4):  # mode switches that act on this same observation
+                out = self._act(obs, ee, T_ee_c, float(pro["gripper_width"]))
+                if out is not None:
+                    return out
+            return {"action": self._hold(ee), "terminate": False}
+        finally:
+            self.t += 1
 
     def _act(self, obs, ee, T_ee_c, width) -> dict | None:
         cfg = self.cfg
@@ -178,7 +186,7 @@ class SIDController:
                 if self.mode == "field":
                     return None
             return self._query(c, width, ee)
-        p_id = self.id_fn(c, width, self.stage, grasp_odometry(self.T_close, ee))
+        p_id = self.id_fn(c, width, self.stage, self._progress(ee))
         r = route(p_id, c.x is not None, c.score, c.grasped, cfg, self.stage_recoveries, self.slid)
         self.stats.routes[r] += 1
         if r == "policy":
@@ -194,7 +202,7 @@ class SIDController:
         return None
 
     def _query(self, c, width: float, ee: np.ndarray) -> dict:
-        chunk = self.policy_fn(c, width, self.stage, grasp_odometry(self.T_close, ee))
+        chunk = self.policy_fn(c, width, self.stage, self._progress(ee))
         self.slid = False
         self.stats.policy_queries += 1
         queue = list(chunk[: self.cfg.n_exec])
@@ -212,7 +220,7 @@ class SIDController:
         # a close, as sid.data.close_steps counts it: this stage's policy commanded open, now closed
         # (pnp_box pushes its flap with fingers closed from the first step: that is no grasp)
         if self.stage_popped and self.grip > 0 > new:
-            self.T_close = ee.copy()
+            self.T_close, self.t_close = ee.copy(), self.t
         self.grip, self.stage_popped = new, True
         action = ee_pose_action(ee @ T, self.grip)
         if term > self.cfg.eps_term:

@@ -68,11 +68,11 @@ def test_augmented_batch_is_action_observation_consistent():
         if t + 1 <= frames.segments[0].end:
             assert np.allclose(ee[t] @ T_aug[0] @ A, ee[t + 1] @ T_aug[1], atol=1e-5)
         # the progress input is the perturbed EE's motion since the close at step 24, zero before it
-        if t >= 24:
-            assert np.allclose(b["progress"][i], grasp_odometry(ee[24], ee[t] @ T_aug[0]), atol=1e-6)
+        if t > 24:
+            assert np.allclose(b["progress"][i], grasp_odometry(ee[24], ee[t] @ T_aug[0], t - 24), atol=1e-6)
         else:
             assert (b["progress"][i] == 0).all()
-    assert (b["rows"] >= 24).any() and (b["rows"] < 24).any()
+    assert (b["rows"] > 24).any() and (b["rows"] <= 24).any()
     # after the approach segment the decaying perturbation is the identity: the demo itself
     late = b["rows"] > frames.segments[0].reach_end
     assert late.any() and np.allclose(b["T_aug"][late][:, 0], np.eye(4), atol=1e-12)
@@ -109,18 +109,20 @@ def test_ood_negatives_move_the_target_beyond_the_id_range():
 
 def test_close_steps_and_grasp_odometry():
     g = np.array([1, 1, -1, -1, 1, -1, -1], float)
-    assert close_steps(g, 0, 6).tolist() == [-1, -1, 2, 2, 2, 5, 5]  # the last close so far; a re-open keeps it
-    assert close_steps(g, 2, 6).tolist() == [-1, -1, -1, 5, 5]  # closed since before the stage: no close in it
+    assert close_steps(g, 0, 6).tolist() == [-1, -1, -1, 2, 2, 2, 5]  # the last close before t; a re-open keeps it
+    assert close_steps(g, 2, 6).tolist() == [-1, -1, -1, -1, 5]  # closed since before the stage: no close in it
     assert (grasp_odometry(None, _pose(p=(1, 2, 3))) == 0).all()
     T_close = _pose(so3_exp([0.0, 0.0, np.pi / 2]), (0.3, 0.1, 0.2))
     lift = T_close @ _pose(so3_exp([0.1, 0.0, 0.0]), (0.0, 0.0, -0.05))  # 5 cm back along the hand's z, tilted
     o = grasp_odometry(T_close, lift)
     assert o[0] == 1 and np.allclose(o[1:4], [0, 0, -0.5], atol=1e-6)  # in the hand's own frame, / 10 cm
-    R = rot6d_to_matrix(o[4:].astype(np.float64) + rot6d(np.eye(3)))
+    R = rot6d_to_matrix(o[4:10].astype(np.float64) + rot6d(np.eye(3)))
     assert np.allclose(R, so3_exp([0.1, 0.0, 0.0]), atol=1e-6)
     # placement-invariant: the same hand motion after a different grasp pose gives the same input
     W = _pose(so3_exp([0.3, -0.2, 1.0]), (-0.2, 0.4, 0.1))
     assert np.allclose(grasp_odometry(W @ T_close, W @ lift), o, atol=1e-6)
+    assert o[10] == 0 and grasp_odometry(T_close, lift, 10)[10] == 0.5  # steps since the close / 20 ...
+    assert grasp_odometry(T_close, lift, 41)[10] == grasp_odometry(T_close, lift, 400)[10] == 2.0  # ... saturating
 
 
 def test_euler_integration_of_known_fields():
@@ -250,8 +252,8 @@ def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
     ctrl.act(_obs(ee2))  # third query: ends stage 0
     assert [q[0] for q in queries] == [0, 0, 0]
     assert (queries[0][1] == 0).all()
-    assert np.allclose(queries[1][1], grasp_odometry(ee0, ee1)) and np.isclose(queries[1][1][3], -0.3)
-    assert np.allclose(queries[2][1], grasp_odometry(ee0, ee2))
+    assert np.allclose(queries[1][1], grasp_odometry(ee0, ee1, 1)) and np.isclose(queries[1][1][3], -0.3)
+    assert np.allclose(queries[2][1], grasp_odometry(ee0, ee2, 3))  # closed at step 1, queried at step 4
     assert ctrl.stage == 1 and ctrl.T_close is None
     for _ in range(300):  # back to the look pose, slide, then stage 1's queries
         ctrl.act(_obs(ee0))
