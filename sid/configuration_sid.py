@@ -65,6 +65,9 @@ class SIDConfig:
     # pull or a lift has gone (the wrist view of target ∪ hand does not change then), and the stage's
     # end was never seen (pnp_box pick, base seed 0, session 4). "none" = the paper's input.
     progress_input: str = "grasp_odometry"
+    # The time since the close, an input of grasp_odometry, saturates here (40 steps = 2 s at 20 Hz:
+    # twice the longest expert wait, the 8–10 step dwell while the fingers close): longer waits look alike.
+    progress_steps: int = 40
     velocity_hidden: int = 512
     velocity_layers: int = 3
     flow_steps: int = 10  # Euler steps from τ = 0 to 1 at inference

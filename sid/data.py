@@ -48,21 +48,20 @@ from tasks.geometry import inv, rot6d
 ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
 GRIPPER_DIM, TERM_DIM = 9, 10
 PROGRESS_DIM = 11  # closed-in-this-stage flag, translation / 10 cm, rot6d − rot6d(I), time
-PROGRESS_STEPS = 40  # the time since the close saturates at 2 s (20 Hz): longer waits look alike
 _ROT6D_I = rot6d(np.eye(3))
 
 
-def grasp_odometry(T_close: np.ndarray | None, T_now: np.ndarray, steps: int = 0) -> np.ndarray:
+def grasp_odometry(T_close: np.ndarray | None, T_now: np.ndarray, steps: int = 0, max_steps: int = 40) -> np.ndarray:
     """The progress input of one state (module docstring): T_close⁻¹·T_now as (flag, xyz / 0.1 m,
-    rot6d − rot6d(I)) and ``steps`` control steps since the close, min(steps, 40) / 20; zeros when
-    the gripper has not closed in this stage (``T_close`` None)."""
+    rot6d − rot6d(I)) and ``steps`` control steps since the close, min(steps, max_steps) / 20 (see
+    ``SIDConfig.progress_steps``); zeros when the gripper has not closed in this stage (``T_close`` None)."""
     out = np.zeros(PROGRESS_DIM, np.float32)
     if T_close is not None:
         d = inv(T_close) @ T_now
         out[0] = 1.0
         out[1:4] = d[:3, 3] / 0.1
         out[4:10] = rot6d(d[:3, :3]) - _ROT6D_I
-        out[10] = min(steps, PROGRESS_STEPS) / 20.0
+        out[10] = min(steps, max_steps) / 20.0
     return out
 
 
@@ -250,7 +249,8 @@ class Augmenter:
             c = f.close[r]
             if c >= 0:
                 ee = f.ee[f.segments[f.seg[r]].demo]
-                out[b] = grasp_odometry(ee[c] @ T_aug_close[b], ee[f.t[r]] @ T_aug_now[b], int(f.t[r] - c))
+                out[b] = grasp_odometry(ee[c] @ T_aug_close[b], ee[f.t[r]] @ T_aug_now[b], int(f.t[r] - c),
+                                        self.cfg.progress_steps)
         return out
 
     def _observation(self, rows: np.ndarray, T_aug: np.ndarray, demos: list[int]) -> tuple[np.ndarray, np.ndarray]:

@@ -82,8 +82,13 @@ def load_model(path: Path, cfg: SIDConfig, demo_set: str) -> SIDModel:
                                  f"({meta.get('demo_set')}); delete it or train again")
     field, policy = _nets(meta, cfg)
     state = torch.load(path / "model.pt", weights_only=True)
-    field.load_state_dict(state["field"])
-    policy.load_state_dict(state["policy"])
+    try:
+        field.load_state_dict(state["field"])
+        policy.load_state_dict(state["policy"])
+    except RuntimeError as e:  # same config, other network code (an older checkpoint of this config)
+        first = str(e).strip().splitlines()[-1].strip()
+        raise CheckpointMismatch(f"checkpoint {path} does not fit this code's networks ({first}); delete it or "
+                                 "train again") from None
     return SIDModel(meta, field, policy)
 
 

@@ -115,7 +115,7 @@ class SIDController:
         return ee_pose_action(ee @ T, self.grip), float(np.linalg.norm(u))
 
     def _progress(self, ee: np.ndarray) -> np.ndarray:
-        return grasp_odometry(self.T_close, ee, self.t - self.t_close)
+        return grasp_odometry(self.T_close, ee, self.t - self.t_close, self.cfg.progress_steps)
 
     def _decode(self, a: np.ndarray) -> tuple[np.ndarray, float, float]:
         T = np.eye(4)

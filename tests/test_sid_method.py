@@ -4,6 +4,7 @@ a checkpoint round trip."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -351,3 +352,9 @@ def test_smoke_training_and_checkpoint_round_trip(tmp_path, monkeypatch):
         sm.load_model(path, replace(m.cfg, sigma_p=0.1), demos.id)
     with pytest.raises(sm.CheckpointMismatch):
         sm.load_model(path, m.cfg, "another-demo-set")
+    # a checkpoint whose meta matches but whose weights do not fit the networks (older code): refused
+    other = replace(m.cfg, progress_input="none")
+    meta = json.loads((path / "meta.json").read_text())
+    (path / "meta.json").write_text(json.dumps({**meta, "train_config": other.train_dict()}))
+    with pytest.raises(sm.CheckpointMismatch, match="does not fit"):
+        sm.load_model(path, other, demos.id)
