@@ -51,7 +51,7 @@ def main() -> int:
     from bench.demos import record_demo_set
     from bench.keyframes import detect
     from bench.observations import make_observer, observe_proprio
-    from sid.data import decay
+    from sid.data import close_steps, decay, grasp_odometry
     from sid.method import SIDClosed
     from sid.probe import set_tcp_kinematic
     from sid.reproject import _perturbation, _sample_scaled
@@ -79,7 +79,7 @@ def main() -> int:
         env.reset(seed=seed)
         u = env.unwrapped
         ex = info.make_expert(env, replan=True)
-        states, ee, width, holding = [], [], [], []
+        states, ee, width, holding, grip = [], [], [], [], []
         for _ in range(u.max_steps):  # record the episode's states, then probe them
             states.append(u.get_state_dict())
             # grasp detection reads the last physics step's contacts, which a restored state does not
@@ -88,7 +88,9 @@ def main() -> int:
             pro = observe_proprio(env, None)
             ee.append(pro["ee_pose"].astype(np.float64))
             width.append(pro["gripper_width"])
-            _, _, _, _, inf = env.step(ex.act())
+            action = ex.act()
+            grip.append(float(np.asarray(action).reshape(-1)[-1]))  # the gripper command
+            _, _, _, _, inf = env.step(action)
             if bool(inf["success"][0]) or ex.done:
                 break
         seg = detect(np.stack(ee), np.array(width))
@@ -99,6 +101,7 @@ def main() -> int:
         policy.reset(EpisodeContext(args.task, "id", "id", ep, seed, env))
         for s, stage in enumerate(u.stages):
             a, r = seg.reach[s]
+            closes = close_steps(np.array(grip), a, ends[s] - 1)  # the progress input, as in training
             for t in range(a, ends[s], args.every):
                 u.set_state_dict(states[t])
                 held = holding[t]
@@ -117,7 +120,9 @@ def main() -> int:
                     obs = observe(env, None)
                     obs["wrist_cloud"]["grasped"] = held
                     c = policy.canon(obs, stage.object_key)
-                    p = policy._p_id(c, float(obs["proprio"]["gripper_width"]), s)
+                    k = closes[t - a]
+                    prog = grasp_odometry(ee[k] if k >= 0 else None, ee[t] @ _perturbation(xi), t - k, cfg.progress_steps)
+                    p = policy._p_id(c, float(obs["proprio"]["gripper_width"]), s, prog)
                     rows.append({"episode": ep, "stage": s, "t": t, "after_contact": t > r, "label": label, "p_id": p})
         print(f"episode {ep}: {len(rows)} probes ({time.time() - t0:.0f}s)", flush=True)
     # latency on one core: a policy query (encoder + flow_steps Euler steps) and a field query
@@ -127,7 +132,8 @@ def main() -> int:
     c = policy.canon(obs, u.stages[0].object_key)
     x = np.array(policy.model.meta["X_demo"][0][0])
     lat = {}
-    for name, fn in (("policy_query_ms", lambda: (setattr(policy, "_cache", None), policy._chunk(c, 0.08, 0))),
+    no_close = grasp_odometry(None, np.eye(4))
+    for name, fn in (("policy_query_ms", lambda: (setattr(policy, "_cache", None), policy._chunk(c, 0.08, 0, no_close))),
                      ("field_query_ms", lambda: policy.model.field_step(x, 0))):
         fn()
         ts = []
