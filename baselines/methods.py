@@ -37,6 +37,7 @@ from tasks.geometry import rot6d, rot6d_to_matrix
 
 CHECKPOINT = "model.pt"
 LOSS_CURVE = "loss_curve.json"
+RESUME = "resume.pt"  # the training state of an unfinished run (see TrainSnapshot)
 FORMAT = 1
 
 
@@ -129,6 +130,51 @@ def save_checkpoint(directory: Path, payload: dict, curve: list) -> Path:
     return path
 
 
+class TrainSnapshot:
+    """Resumable training. Every ``every`` steps the whole training state (weights, optimiser,
+    schedule, EMA, both RNGs, the epoch order, the loss curve) goes atomically to
+    ``<directory>/resume.pt`` with the run's identity (method, train config, step budget, demo set);
+    a run of the same identity resumes from it and reaches the same weights as one never stopped,
+    and the final checkpoint removes it. A snapshot of another identity is ignored (overwritten)."""
+
+    def __init__(self, directory: Path | None, key: dict, every: int, log=None):
+        self.path = Path(directory) / RESUME if directory is not None else None
+        self.key, self.every, self.log = json.loads(json.dumps(key)), max(1, every), log
+
+    def load(self) -> dict | None:
+        if self.path is None or not self.path.exists():
+            return None
+        state = torch.load(self.path, map_location="cpu", weights_only=False)  # our own file: numpy RNG state
+        if state.get("key") != self.key:
+            if self.log:
+                self.log(f"{self.path}: a snapshot of another run; starting over")
+            return None
+        if self.log:
+            self.log(f"resuming from {self.path} at step {state['step']}")
+        return state
+
+    def maybe_save(self, step: int, n_steps: int, state: dict) -> None:
+        if self.path is None or step % self.every or step == n_steps:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
+        torch.save({"key": self.key, "step": step, **state}, tmp)
+        tmp.replace(self.path)
+
+    def clear(self) -> None:
+        if self.path is not None:
+            self.path.unlink(missing_ok=True)
+
+
+def _rng_state(rng: np.random.Generator) -> dict:
+    return {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}
+
+
+def _set_rng_state(rng: np.random.Generator, state: dict) -> None:
+    rng.bit_generator.state = state["numpy"]
+    torch.set_rng_state(state["torch"])
+
+
 def load_checkpoint(directory: Path, method: str, train_config: dict, steps: int | None = None) -> dict | None:
     """The checkpoint in ``directory`` if there is one; raises :class:`CheckpointMismatch` when it
     belongs to another method, configuration or step budget."""
@@ -172,6 +218,12 @@ class _Curve:
 
     def __init__(self, every: int):
         self.every, self.points, self.acc = max(1, every), [], []
+
+    def state(self) -> dict:
+        return {"points": self.points, "acc": self.acc}
+
+    def restore(self, state: dict) -> None:
+        self.points, self.acc = [list(p) for p in state["points"]], list(state["acc"])
 
     def add(self, step: int, loss: float, last: bool) -> None:
         self.acc.append(loss)
@@ -227,8 +279,14 @@ def image_tensor(images: torch.Tensor, cfg: ACTConfig) -> torch.Tensor:
     return (x - mean) / std
 
 
-def train_act(cfg: ACTConfig, demos, n_steps: int, directory: Path | None = None, progress=None) -> dict:
-    """Train ACT for ``n_steps`` AdamW steps; returns (and saves, given ``directory``) the checkpoint."""
+ACT_SNAPSHOT_EVERY = 500  # steps (≈ 100 s at 0.2 s/step)
+DP3_SNAPSHOT_EVERY = 200  # steps (≈ 120 s at 0.6 s/step)
+
+
+def train_act(cfg: ACTConfig, demos, n_steps: int, directory: Path | None = None, progress=None,
+              snapshot_every: int = ACT_SNAPSHOT_EVERY) -> dict:
+    """Train ACT for ``n_steps`` AdamW steps; returns (and saves, given ``directory``) the
+    checkpoint. Resumable: see :class:`TrainSnapshot`."""
     t0 = time.time()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -240,8 +298,17 @@ def train_act(cfg: ACTConfig, demos, n_steps: int, directory: Path | None = None
                             weight_decay=cfg.weight_decay)
     curve = _Curve(cfg.log_every)
     order: list[int] = []
+    snap = TrainSnapshot(directory, {"method": "act", "config": cfg.train_dict(), "steps": n_steps,
+                                     "demo_set": getattr(demos, "id", None)}, snapshot_every, print)
+    first, spent = 1, 0.0
+    if (st := snap.load()) is not None:
+        model.load_state_dict(st["model"])
+        opt.load_state_dict(st["opt"])
+        curve.restore(st["curve"])
+        _set_rng_state(rng, st["rng"])
+        order, first, spent = list(st["order"]), st["step"] + 1, st["train_s"]
     model.train()
-    for step in range(1, n_steps + 1):
+    for step in range(first, n_steps + 1):
         while len(order) < cfg.batch_size:  # epochs over the episodes, shuffled (DataLoader(shuffle=True))
             order += rng.permutation(data.n_episodes).tolist()
         eps, order = np.array(order[:cfg.batch_size]), order[cfg.batch_size:]
@@ -251,13 +318,16 @@ def train_act(cfg: ACTConfig, demos, n_steps: int, directory: Path | None = None
         loss.backward()
         opt.step()
         curve.add(step, loss.item(), step == n_steps)
+        snap.maybe_save(step, n_steps, {"model": model.state_dict(), "opt": opt.state_dict(), "curve": curve.state(),
+                                        "rng": _rng_state(rng), "order": order, "train_s": spent + time.time() - t0})
         if progress:
             progress(step, n_steps, loss.item())
     payload = {"format": FORMAT, "method": "act", "config": cfg.train_dict(), "stats": data.stats,
                "model": model.state_dict(), "steps": n_steps, "demo_set": getattr(demos, "id", None),
-               "task": getattr(demos, "task", None), "train_s": round(time.time() - t0, 1)}
+               "task": getattr(demos, "task", None), "train_s": round(spent + time.time() - t0, 1)}
     if directory is not None:
         save_checkpoint(Path(directory), payload, curve.points)
+        snap.clear()
     payload["curve"] = curve.points
     return payload
 
@@ -381,9 +451,10 @@ class DP3Data:
         return self.points[obs], self.state[obs], self.action[act]
 
 
-def train_dp3(cfg: DP3Config, demos, n_steps: int, directory: Path | None = None, progress=None) -> dict:
+def train_dp3(cfg: DP3Config, demos, n_steps: int, directory: Path | None = None, progress=None,
+              snapshot_every: int = DP3_SNAPSHOT_EVERY) -> dict:
     """Train DP3 for ``n_steps`` AdamW steps (cosine schedule with warm-up, EMA of the weights);
-    returns (and saves, given ``directory``) the checkpoint."""
+    returns (and saves, given ``directory``) the checkpoint. Resumable: see :class:`TrainSnapshot`."""
     from diffusers.optimization import get_cosine_schedule_with_warmup
 
     t0 = time.time()
@@ -398,8 +469,20 @@ def train_dp3(cfg: DP3Config, demos, n_steps: int, directory: Path | None = None
     lr_sched = get_cosine_schedule_with_warmup(opt, min(cfg.lr_warmup_steps, n_steps // 10), n_steps)
     curve = _Curve(cfg.log_every)
     order = np.zeros(0, dtype=int)
+    snap = TrainSnapshot(directory, {"method": "dp3", "config": cfg.train_dict(), "steps": n_steps,
+                                     "demo_set": getattr(demos, "id", None)}, snapshot_every, print)
+    first, spent = 1, 0.0
+    if (st := snap.load()) is not None:
+        model.load_state_dict(st["model"])
+        ema.averaged.load_state_dict(st["ema"])
+        ema.optimization_step = st["ema_step"]
+        opt.load_state_dict(st["opt"])
+        lr_sched.load_state_dict(st["lr_sched"])
+        curve.restore(st["curve"])
+        _set_rng_state(rng, st["rng"])
+        order, first, spent = np.asarray(st["order"], dtype=int), st["step"] + 1, st["train_s"]
     model.train()
-    for step in range(1, n_steps + 1):
+    for step in range(first, n_steps + 1):
         if len(order) < cfg.batch_size:  # epochs over every window, shuffled
             order = np.concatenate([order, rng.permutation(len(data.windows))])
         rows, order = order[:cfg.batch_size], order[cfg.batch_size:]
@@ -411,14 +494,19 @@ def train_dp3(cfg: DP3Config, demos, n_steps: int, directory: Path | None = None
         lr_sched.step()
         ema.step(model)
         curve.add(step, loss.item(), step == n_steps)
+        snap.maybe_save(step, n_steps, {"model": model.state_dict(), "ema": ema.averaged.state_dict(),
+                                        "ema_step": ema.optimization_step, "opt": opt.state_dict(),
+                                        "lr_sched": lr_sched.state_dict(), "curve": curve.state(), "rng": _rng_state(rng),
+                                        "order": order, "train_s": spent + time.time() - t0})
         if progress:
             progress(step, n_steps, loss.item())
     payload = {"format": FORMAT, "method": "dp3", "config": cfg.train_dict(), "stats": data.stats,
                "model": model.state_dict(), "ema": ema.averaged.state_dict(), "steps": n_steps,
                "demo_set": getattr(demos, "id", None), "task": getattr(demos, "task", None),
-               "train_s": round(time.time() - t0, 1)}
+               "train_s": round(spent + time.time() - t0, 1)}
     if directory is not None:
         save_checkpoint(Path(directory), payload, curve.points)
+        snap.clear()
     payload["curve"] = curve.points
     return payload
 
