@@ -20,9 +20,10 @@ segments (approach and after contact alike), whenever the target is not held.
 
 The progress input (``SIDConfig.progress_input``, our addition to the paper's o_t = (P_t, g_t)):
 the EE motion since the gripper last closed in the current stage, T_close⁻¹·T_now, and the time
-since then, zero (with a zero flag) before any close. While the hand pulls a handle or lifts a grasped object the segmented
-view of target ∪ hand does not change, so how far that motion has gone is not in o_t; this
-odometry is, and it is the same for every placement (a motion in the hand's own frame). The time
+since then; zero (with a zero flag) before any close. While the hand pulls a handle or lifts a
+grasped object the segmented view of target ∪ hand does not change, so how far that motion has
+gone is not in o_t; this odometry is, and it is the same for every placement (a motion in the
+hand's own frame). The time
 matters where the hand waits: the expert holds still while its fingers close on a handle
 (open_drawer) and then pulls; with the motion alone those frames all read "no motion yet", and the
 policy held the handle until the timeout (base seed 0, id 3/10 for sid-open).
