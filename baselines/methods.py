@@ -20,6 +20,7 @@ import json
 import os
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 
 import h5py
@@ -137,8 +138,9 @@ class TrainSnapshot:
     a run of the same identity resumes from it and reaches the same weights as one never stopped,
     and the final checkpoint removes it. A snapshot of another identity is ignored (overwritten)."""
 
-    def __init__(self, directory: Path | None, key: dict, every: int, log=None):
+    def __init__(self, directory: Path | None, method: str, cfg, n_steps: int, demos, every: int, log=print):
         self.path = Path(directory) / RESUME if directory is not None else None
+        key = {"method": method, "config": cfg.train_dict(), "steps": n_steps, "demo_set": getattr(demos, "id", None)}
         self.key, self.every, self.log = json.loads(json.dumps(key)), max(1, every), log
 
     def load(self) -> dict | None:
@@ -153,12 +155,13 @@ class TrainSnapshot:
             self.log(f"resuming from {self.path} at step {state['step']}")
         return state
 
-    def maybe_save(self, step: int, n_steps: int, state: dict) -> None:
+    def maybe_save(self, step: int, n_steps: int, state: Callable[[], dict]) -> None:
+        """``state`` builds the training state; called only on a snapshot step (not every step)."""
         if self.path is None or step % self.every or step == n_steps:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
-        torch.save({"key": self.key, "step": step, **state}, tmp)
+        torch.save({"key": self.key, "step": step, **state()}, tmp)
         tmp.replace(self.path)
 
     def clear(self) -> None:
@@ -298,8 +301,7 @@ def train_act(cfg: ACTConfig, demos, n_steps: int, directory: Path | None = None
                             weight_decay=cfg.weight_decay)
     curve = _Curve(cfg.log_every)
     order: list[int] = []
-    snap = TrainSnapshot(directory, {"method": "act", "config": cfg.train_dict(), "steps": n_steps,
-                                     "demo_set": getattr(demos, "id", None)}, snapshot_every, print)
+    snap = TrainSnapshot(directory, "act", cfg, n_steps, demos, snapshot_every)
     first, spent = 1, 0.0
     if (st := snap.load()) is not None:
         model.load_state_dict(st["model"])
@@ -318,8 +320,8 @@ def train_act(cfg: ACTConfig, demos, n_steps: int, directory: Path | None = None
         loss.backward()
         opt.step()
         curve.add(step, loss.item(), step == n_steps)
-        snap.maybe_save(step, n_steps, {"model": model.state_dict(), "opt": opt.state_dict(), "curve": curve.state(),
-                                        "rng": _rng_state(rng), "order": order, "train_s": spent + time.time() - t0})
+        snap.maybe_save(step, n_steps, lambda order=order: {"model": model.state_dict(), "opt": opt.state_dict(), "curve": curve.state(),
+                                                "rng": _rng_state(rng), "order": order, "train_s": spent + time.time() - t0})
         if progress:
             progress(step, n_steps, loss.item())
     payload = {"format": FORMAT, "method": "act", "config": cfg.train_dict(), "stats": data.stats,
@@ -469,8 +471,7 @@ def train_dp3(cfg: DP3Config, demos, n_steps: int, directory: Path | None = None
     lr_sched = get_cosine_schedule_with_warmup(opt, min(cfg.lr_warmup_steps, n_steps // 10), n_steps)
     curve = _Curve(cfg.log_every)
     order = np.zeros(0, dtype=int)
-    snap = TrainSnapshot(directory, {"method": "dp3", "config": cfg.train_dict(), "steps": n_steps,
-                                     "demo_set": getattr(demos, "id", None)}, snapshot_every, print)
+    snap = TrainSnapshot(directory, "dp3", cfg, n_steps, demos, snapshot_every)
     first, spent = 1, 0.0
     if (st := snap.load()) is not None:
         model.load_state_dict(st["model"])
@@ -494,10 +495,10 @@ def train_dp3(cfg: DP3Config, demos, n_steps: int, directory: Path | None = None
         lr_sched.step()
         ema.step(model)
         curve.add(step, loss.item(), step == n_steps)
-        snap.maybe_save(step, n_steps, {"model": model.state_dict(), "ema": ema.averaged.state_dict(),
-                                        "ema_step": ema.optimization_step, "opt": opt.state_dict(),
-                                        "lr_sched": lr_sched.state_dict(), "curve": curve.state(), "rng": _rng_state(rng),
-                                        "order": order, "train_s": spent + time.time() - t0})
+        snap.maybe_save(step, n_steps, lambda order=order: {"model": model.state_dict(), "ema": ema.averaged.state_dict(),
+                                                "ema_step": ema.optimization_step, "opt": opt.state_dict(),
+                                                "lr_sched": lr_sched.state_dict(), "curve": curve.state(),
+                                                "rng": _rng_state(rng), "order": order, "train_s": spent + time.time() - t0})
         if progress:
             progress(step, n_steps, loss.item())
     payload = {"format": FORMAT, "method": "dp3", "config": cfg.train_dict(), "stats": data.stats,
