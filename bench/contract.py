@@ -88,6 +88,16 @@ class EpisodeContext:
         if self.rng is None:
             self.rng = np.random.default_rng(self.seed)
 
+    def object_model(self, key: str, n: int = 4096) -> np.ndarray:
+        """Surface points (n, 3) of object ``key`` in its own frame, articulated parts at their current
+        joint pose: the model a pose estimator is given (a CAD mesh for FoundationPose). Geometry only,
+        never a pose; any method may read it (:mod:`bench.object_model`)."""
+        if self.env is None:
+            raise RuntimeError("this episode has no env, so no object models")
+        from bench.object_model import object_model
+
+        return object_model(self.env, key, n)
+
 
 @runtime_checkable
 class Policy(Protocol):

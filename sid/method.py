@@ -139,7 +139,9 @@ class SIDPolicy:
         self.rng = episode.rng
         self.gen = torch.Generator().manual_seed(int(episode.rng.integers(2**31)))
         refs = {k: tuple(v) for k, v in self.model.meta["refs"].items()}
-        self.canon = Canonicaliser(refs, episode.setting in CORRUPTED_SETTINGS, episode.rng, self.cfg.perception)
+        models = episode.object_model if self.cfg.perception == "icp" else None
+        self.canon = Canonicaliser(refs, episode.setting in CORRUPTED_SETTINGS, episode.rng, self.cfg.perception,
+                                   models=models)
         field_fn = self.model.field_step if self.field_on else (lambda x, s: np.zeros(6))
         self.ctrl = SIDController(self.cfg, self.closed, self.model.meta["stage_keys"], self.canon, field_fn,
                                   self._chunk, self._p_id)
@@ -172,6 +174,8 @@ class SIDPolicy:
         out = self.ctrl.stats.to_dict()
         if self.canon.corruptor is not None:
             out.update(self.canon.corruptor.events)
+        if self.canon.icp is not None:
+            out.update(self.canon.icp.events)
         return out
 
 
@@ -217,6 +221,12 @@ class SIDClosed(_SID):
     name = "sid-closed"
     description = "SID closed-loop (Alg. 2): p_ID / pose-score routing between policy, field and Recovery"
     closed = True
+
+
+class SIDClosedICP(_SID):
+    name = "sid-closed-icp"
+    description = "SID closed-loop with the icp pose estimator (ICP on the segment) instead of the noisy oracle"
+    overrides = {"perception": "icp"}
 
 
 # ---------------------------------------------------------------- ablations (issue 5; paper Appendix A)

@@ -24,16 +24,32 @@ Noisy-oracle pose estimator (returns (T^c_obj or None, score)):
 - dropout (no pose) when v < 0.3;
 - noise: position N(0, σ_t²) per axis and a rotation of angle ~ N(0, σ_r²) about a uniform axis,
   σ_t = 3 mm, σ_r = 2° at 30 cm and full visibility, both × (z / 0.3 m) × (1 + 2·(1 − min(1, v))).
+
+ICP pose estimator (``icp``; returns (T^c_obj or None, score = fitness)): the (possibly corrupted)
+segment registered to the object's model points (:meth:`bench.contract.EpisodeContext.object_model`,
+articulated parts at their current joint pose) by point-to-point ICP (:mod:`sid.registration`):
+- no pose when fewer than 30 segment points are visible;
+- the first query of a key, and any query whose tracked fit has fitness < 0.7, registers from no
+  initial pose: 12 yaws about the world's up direction in the camera frame (from the arm's
+  kinematics; the objects stand on the table) × 3 heights of the segment's centroid on the model,
+  a short ICP from each, the 6 best refined; all updates turn about the up axis only (4-DoF).
+  Otherwise it tracks from the last estimate. Fitness: the fraction of the segment within 5 mm of
+  the model.
+- nothing else is added: its errors are the registration's own (symmetric objects flip, partial
+  views slide, a confused segment is fitted as if it were the target).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
-from tasks.geometry import so3_exp
+from sid.registration import global_fit, icp, rotation_hypotheses
+from tasks.geometry import inv, so3_exp
 
 ESTIMATORS = ("noisy-oracle", "icp")
 
@@ -56,6 +72,18 @@ class NoisyOracleModel:
     z_ref: float = 0.3
     occlusion_gain: float = 2.0
     dropout_below: float = 0.3
+
+
+@dataclass(frozen=True)
+class IcpModel:
+    n_model: int = 16384  # model points (≈ 4 mm apart on the box)
+    max_points: int = 400  # segment points used per query (a random subset)
+    min_points: int = 30  # fewer visible → no pose
+    n_hypotheses: int = 12  # yaws about the up direction tried by a registration from no initial pose (× 3 heights)
+    coarse: tuple = ((10, 0.05), (10, 0.02))  # (iterations, max correspondence distance m) per phase
+    fine: tuple = ((20, 0.02), (60, 0.01), (20, 0.005))
+    track: tuple = ((10, 0.02), (20, 0.01), (10, 0.005))
+    reinit_below: float = 0.7  # tracked fitness below this → register from scratch
 
 
 def erode_segment(points: np.ndarray, K: np.ndarray, size: int, radius: int) -> np.ndarray:
@@ -148,6 +176,53 @@ class NoisyOraclePose:
 
 
 @dataclass
+class IcpPose:
+    """The icp estimator of the module docstring; one per episode (it keeps the track).
+    ``models(key, n)``: n model points (n, 3) of the key in its own frame."""
+
+    model: IcpModel
+    models: Callable[[str, int], np.ndarray]
+    rng: np.random.Generator
+    _track: dict = field(default_factory=dict)  # key → last camera → object transform
+    _trees: dict = field(default_factory=dict)  # key → (model points, k-d tree)
+    events: dict = field(default_factory=lambda: {"icp_registrations": 0})
+
+    def _tree(self, key: str) -> tuple[np.ndarray, cKDTree]:
+        pts = np.asarray(self.models(key, self.model.n_model), dtype=np.float64)
+        if key not in self._trees or not np.array_equal(self._trees[key][0], pts):  # an articulated part moved
+            self._trees[key] = (pts, cKDTree(pts))
+        return self._trees[key]
+
+    def __call__(self, key: str, seg: np.ndarray, up: np.ndarray | None = None) -> tuple[np.ndarray | None, float]:
+        """``up``: the world's up direction in the camera frame (objects stand upright), or None."""
+        m = self.model
+        if len(seg) < m.min_points:
+            return None, 0.0
+        seg = np.asarray(seg, dtype=np.float64)
+        if len(seg) > m.max_points:
+            seg = seg[self.rng.choice(len(seg), m.max_points, replace=False)]
+        pts, tree = self._tree(key)
+        upright = up is not None
+        fit = icp(tree, pts, seg, self._track[key], m.track, upright) if key in self._track else None
+        if fit is None or fit.fitness < m.reinit_below:
+            self.events["icp_registrations"] += 1
+            g = global_fit(tree, pts, seg, rotation_hypotheses(m.n_hypotheses, up), m.coarse, m.fine, upright=upright)
+            if fit is None or (g.fitness, -g.rmse) > (fit.fitness, -fit.rmse):
+                fit = g
+        self._track[key] = fit.A
+        return inv(fit.A), fit.fitness
+
+
+def _up_in_camera(obs: dict) -> np.ndarray | None:
+    """The robot base's z (the world's up) in the wrist camera frame, from the arm's kinematics:
+    T^b_c = T^b_ee · T^{ee}_c."""
+    if "proprio" not in obs:
+        return None
+    R_b_c = np.asarray(obs["proprio"]["ee_pose"], np.float64)[:3, :3] @ np.asarray(obs["wrist_cloud"]["T_ee_c"], np.float64)[:3, :3]
+    return R_b_c.T @ np.array([0.0, 0.0, 1.0])
+
+
+@dataclass
 class Canonical:
     """What canonicalisation returns for one query: the policy's input segments and the field's state."""
 
@@ -164,14 +239,16 @@ class Canonicaliser:
 
     def __init__(self, labels_ref: dict[str, tuple[float, float]], corrupt: bool, rng: np.random.Generator,
                  perception: str = "noisy-oracle",
-                 corruption: CorruptionModel | None = None, oracle: NoisyOracleModel | None = None):
+                 corruption: CorruptionModel | None = None, oracle: NoisyOracleModel | None = None,
+                 models: Callable[[str, int], np.ndarray] | None = None, icp_model: IcpModel | None = None):
         if perception not in ESTIMATORS:
             raise KeyError(f"unknown perception mode {perception!r}; choose from {', '.join(ESTIMATORS)}")
-        if perception == "icp":
-            raise NotImplementedError("the icp pose estimator is not built yet (issue 5); use noisy-oracle")
+        if perception == "icp" and models is None:
+            raise ValueError("the icp pose estimator needs the object models (EpisodeContext.object_model)")
         self.refs = labels_ref  # object key → (n_ref points, z_ref) of its view in the demos' first frame
         self.corruptor = SegmentCorruptor(corruption or CorruptionModel(), rng) if corrupt else None
         self.oracle = NoisyOraclePose(oracle or NoisyOracleModel(), rng)
+        self.icp = IcpPose(icp_model or IcpModel(), models, rng) if perception == "icp" else None
 
     def __call__(self, obs: dict, key: str) -> Canonical:
         wc, poses = obs["wrist_cloud"], obs["object_poses"]
@@ -190,9 +267,12 @@ class Canonicaliser:
             if "distractor_points" in wc and len(wc["distractor_points"]):
                 others = np.concatenate([others, wc["distractor_points"]])
             target, confused = self.corruptor(target, others, lookalikes, poses["K"], _image_size(poses["K"]))
-        T_true = poses["objects"][key] if confused is None else poses["distractors"][confused]
-        n_ref, z_ref = self.refs.get(key, (0.0, 0.3))
-        x, score = self.oracle(key, T_true, len(target), n_ref, z_ref)
+        if self.icp is not None:
+            x, score = self.icp(key, target, _up_in_camera(obs))
+        else:
+            T_true = poses["objects"][key] if confused is None else poses["distractors"][confused]
+            n_ref, z_ref = self.refs.get(key, (0.0, 0.3))
+            x, score = self.oracle(key, T_true, len(target), n_ref, z_ref)
         return Canonical(target=target, hand=pts[hand_mask], x=x, score=score, grasped=grasped_key == key,
                          confused=confused is not None)
 
