@@ -176,6 +176,7 @@ class SIDPolicy:
             out.update(self.canon.corruptor.events)
         if self.canon.icp is not None:
             out.update(self.canon.icp.events)
+        out.update(self.canon.pose_error_stats())
         return out
 
 

@@ -249,6 +249,7 @@ class Canonicaliser:
         self.corruptor = SegmentCorruptor(corruption or CorruptionModel(), rng) if corrupt else None
         self.oracle = NoisyOraclePose(oracle or NoisyOracleModel(), rng)
         self.icp = IcpPose(icp_model or IcpModel(), models, rng) if perception == "icp" else None
+        self.pose_errors: list[float] = []  # ‖t̂ − t‖ (m) of every pose returned, against the true target's
 
     def __call__(self, obs: dict, key: str) -> Canonical:
         wc, poses = obs["wrist_cloud"], obs["object_poses"]
@@ -273,8 +274,18 @@ class Canonicaliser:
             T_true = poses["objects"][key] if confused is None else poses["distractors"][confused]
             n_ref, z_ref = self.refs.get(key, (0.0, 0.3))
             x, score = self.oracle(key, T_true, len(target), n_ref, z_ref)
+        if x is not None:  # a diagnostic for the records only: nothing reads it back
+            self.pose_errors.append(float(np.linalg.norm(x[:3, 3] - poses["objects"][key][:3, 3])))
         return Canonical(target=target, hand=pts[hand_mask], x=x, score=score, grasped=grasped_key == key,
                          confused=confused is not None)
+
+    def pose_error_stats(self) -> dict:
+        """The estimator's position error over the episode's queries (mm), for the record."""
+        e = np.asarray(self.pose_errors) * 1000.0
+        if not len(e):
+            return {"pose_queries": 0}
+        return {"pose_queries": int(len(e)), "pose_err_mm_median": round(float(np.median(e)), 2),
+                "pose_err_mm_p90": round(float(np.percentile(e, 90)), 2), "pose_err_over_1cm": round(float((e > 10).mean()), 3)}
 
     def _lookalikes(self, wc: dict, poses: dict) -> dict[int, np.ndarray]:
         if "distractor_points" not in wc:

@@ -138,3 +138,5 @@ def test_icp_canonicaliser_finds_the_pick_object_in_a_rendered_view(pnp_env):
     assert c.score > 0.9
     assert np.linalg.norm(c.x[:3, 3] - T[:3, 3]) < 0.005  # a cube: its rotation is ambiguous, its origin is not
     assert abs(c.x[:3, 2] @ T[:3, 2]) > 0.99  # upright
+    stats = canon.pose_error_stats()
+    assert stats["pose_queries"] == 1 and stats["pose_err_mm_median"] < 5
