@@ -48,22 +48,26 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from bench.contract import EpisodeContext, checkpoint_dir, get_profile
-    from bench.demos import record_demo_set
+    from bench.demos import demo_set_id, record_demo_set
     from bench.episode import make_env
     from bench.evaluator import DEMO_SEED
     from bench.observations import make_observer
     from bench.registry import load_method
 
-    method = load_method(args.method)
-    profile = get_profile(args.profile)
-    demos = record_demo_set(args.task, method.demos.n, method.demos.placement, DEMO_SEED)
-    directory = checkpoint_dir(method, args.task, demos.id, profile)
-    curve_path = directory / "loss_curve.json"
+    try:
+        method = load_method(args.method)
+        profile = get_profile(args.profile)
+        demo_id = demo_set_id(args.task, method.demos.placement, method.demos.n, DEMO_SEED)
+    except (KeyError, ValueError) as e:
+        print(f"error: {e.args[0] if e.args else e}", file=sys.stderr)
+        return 2
+    curve_path = checkpoint_dir(method, args.task, demo_id, profile) / "loss_curve.json"
     if not curve_path.exists():
-        print(f"error: no trained checkpoint in {directory}; run `bench train --method {args.method} --task {args.task} "
-              f"--profile {args.profile}` first", file=sys.stderr)
+        print(f"error: no trained checkpoint in {curve_path.parent}; run `bench train --method {args.method} "
+              f"--task {args.task} --profile {args.profile}` first", file=sys.stderr)
         return 2
     trained = json.loads(curve_path.read_text())
+    demos = record_demo_set(args.task, method.demos.n, method.demos.placement, DEMO_SEED)  # cached with the checkpoint
     policy = method.train(demos, args.task, profile)  # loads the checkpoint
 
     torch.set_num_threads(1)
