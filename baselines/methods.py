@@ -17,7 +17,6 @@ output back to the controller's 7-d xyz + Euler XYZ + gripper (see the configura
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -32,6 +31,7 @@ from baselines.act.configuration_act import ACTConfig
 from baselines.act.modeling_act import ACTModel, TemporalEnsembler, act_loss
 from baselines.dp3.configuration_dp3 import DP3Config
 from baselines.dp3.modeling_dp3 import EMA, DP3Model, fps, make_scheduler
+from bench.atomic import atomic_path, write_json_atomic
 from bench.contract import DemoRequest, EpisodeContext, Method, Profile, checkpoint_dir
 from bench.dataset import DemoWindows, Normalizer
 from tasks.geometry import rot6d, rot6d_to_matrix
@@ -117,17 +117,13 @@ def _flat(episodes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarra
 # ---------------------------------------------------------------------------------------------- checkpoints
 def save_checkpoint(directory: Path, payload: dict, curve: list) -> Path:
     """Write ``model.pt`` and ``loss_curve.json`` atomically (temp file, then rename)."""
-    directory.mkdir(parents=True, exist_ok=True)
     path = directory / CHECKPOINT
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    torch.save(payload, tmp)
-    tmp.replace(path)
-    c = directory / LOSS_CURVE
-    ctmp = c.with_name(f"{c.name}.tmp-{os.getpid()}")
-    ctmp.write_text(json.dumps({"method": payload["method"], "task": payload.get("task"), "demo_set": payload.get("demo_set"),
-                                "steps": payload["steps"], "train_s": payload.get("train_s"), "config": payload["config"],
-                                "curve": curve}))
-    ctmp.replace(c)
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+    write_json_atomic(directory / LOSS_CURVE, {"method": payload["method"], "task": payload.get("task"),
+                                              "demo_set": payload.get("demo_set"), "steps": payload["steps"],
+                                              "train_s": payload.get("train_s"), "config": payload["config"],
+                                              "curve": curve}, indent=None)
     return path
 
 
@@ -159,10 +155,8 @@ class TrainSnapshot:
         """``state`` builds the training state; called only on a snapshot step (not every step)."""
         if self.path is None or step % self.every or step == n_steps:
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
-        torch.save({"key": self.key, "step": step, **state()}, tmp)
-        tmp.replace(self.path)
+        with atomic_path(self.path) as tmp:
+            torch.save({"key": self.key, "step": step, **state()}, tmp)
 
     def clear(self) -> None:
         if self.path is not None:

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from bench.atomic import write_json_atomic
 from bench.contract import config_hash
 from bench.demos import DemoSet
 from tasks.geometry import rot6d
@@ -82,9 +83,7 @@ class DemoWindows(Dataset):
         if path.exists():
             return json.loads(path.read_text())
         stats = {k: _running_stats(ep[k] for ep in self.episodes) for k in [*self.obs_keys, "action"]}
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(stats))
-        tmp.replace(path)
+        write_json_atomic(path, stats, indent=None)
         return stats
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 import tasks
+from bench.atomic import atomic_path
 from bench.contract import EpisodeContext
 from tasks.disturbances import DisturbanceWrapper
 from tasks.settings import get_setting
@@ -162,8 +163,5 @@ def _dropped(u) -> bool:
 def _write_video(path, frames) -> None:
     import imageio
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.mp4")
-    imageio.mimsave(tmp, frames, fps=20, macro_block_size=1)
-    tmp.replace(path)
+    with atomic_path(path, keep_suffix=True) as tmp:
+        imageio.mimsave(tmp, frames, fps=20, macro_block_size=1)

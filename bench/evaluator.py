@@ -14,7 +14,6 @@ record per finished episode (DESIGN.md §9–§10).
 from __future__ import annotations
 
 import datetime as dt
-import json
 import multiprocessing as mp
 import os
 import platform
@@ -26,6 +25,7 @@ from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from bench.atomic import write_json_atomic
 from bench.contract import EpisodeContext, Profile, config_hash, method_hash
 from bench.records import KEY_FIELDS, RecordWriter, done_keys, read_records, record_key
 from bench.seeding import episode_seed
@@ -254,13 +254,6 @@ def plan_cells(methods, task: str, setting: str, trials: int, base_seed: int, pr
     return cells
 
 
-def _write_json_atomic(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=str))
-    tmp.replace(path)
-
-
 def evaluate(methods, task: str, setting: str, *, trials: int, base_seed: int, profile: Profile, results: Path,
              workers: int = 1, max_steps: int | None = None, video_dir: str | None = None, command: str = "",
              progress=None) -> tuple[Path, list[CellRun]]:
@@ -287,7 +280,7 @@ def evaluate(methods, task: str, setting: str, *, trials: int, base_seed: int, p
         "versions": versions(), "git_rev": git_revision(), "started_utc": started.isoformat(timespec="seconds"),
         "ended_utc": None, "episodes_recorded": 0, "train_s": {},
     }
-    _write_json_atomic(manifest_path, manifest)
+    write_json_atomic(manifest_path, manifest)
     jobs = [j for c in cells for j in c.jobs]
     cell_of = {(c.method.spec, c.stream): c for c in cells}
     for c in cells:  # train (or load the cached checkpoint) once here, before any worker starts
@@ -315,7 +308,7 @@ def evaluate(methods, task: str, setting: str, *, trials: int, base_seed: int, p
             _close_worker()
     manifest["ended_utc"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     manifest["episodes_recorded"] = n_done
-    _write_json_atomic(manifest_path, manifest)
+    write_json_atomic(manifest_path, manifest)
     return run_dir, cells
 
 

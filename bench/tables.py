@@ -22,6 +22,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bench.atomic import atomic_path, write_text_atomic
 from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
 from bench.records import read_all
 from bench.stats import mcnemar_exact, wilson
@@ -319,18 +320,9 @@ def figure(table: PaperTable, cells: dict[tuple, Cell], path: Path) -> None:
     ax.set_title(f"{table.title} (bars: ours ± 95 % Wilson; ticks: paper)", fontsize=8)
     ax.legend(fontsize=6, ncol=4, loc="upper right")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
+    with atomic_path(path, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
-    tmp.replace(path)
-
-
-def _write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "") -> dict:
@@ -350,7 +342,7 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
     for g in grids:
         for ext, text in (("md", g.markdown(pre)), ("tex", g.latex(pre)), ("csv", g.csv())):
             p = results / "tables" / f"{g.key}.{ext}"
-            _write(p, text)
+            write_text_atomic(p, text)
             written.append(p)
         if g.key in TABLES:
             p = results / "figures" / f"{g.key}.png"

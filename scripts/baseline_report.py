@@ -47,10 +47,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--note", default="", help="how the checkpoint was trained (machine load, resumes)")
     args = ap.parse_args(argv)
 
+    from bench.atomic import write_json_atomic
     from bench.contract import EpisodeContext, checkpoint_dir, get_profile
     from bench.demos import demo_set_id, record_demo_set
     from bench.episode import make_env
-    from bench.evaluator import DEMO_SEED, _write_json_atomic
+    from bench.evaluator import DEMO_SEED
     from bench.observations import make_observer
     from bench.registry import load_method
 
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         "curve": curve,
     }
     out = Path(args.out) if args.out else ROOT / "results" / "baselines" / args.method / f"{args.task}_report.json"
-    _write_json_atomic(out, report)
+    write_json_atomic(out, report)
     print(json.dumps({k: report[k] for k in ("flatness", "latency_ms")}, indent=1))
     print(f"wrote {out}")
     return 0

@@ -32,6 +32,7 @@ def main() -> int:
 
     _quiet_maniskill()
     import tasks
+    from bench.atomic import write_json_atomic
     from bench.demos import check_demo_file, execute_relative, record_demo_set
 
     ap = argparse.ArgumentParser()
@@ -71,9 +72,7 @@ def main() -> int:
             "wall_s": round(time.time() - t0, 1),
             "command": f"python scripts/demo_report.py --task {task} --n {args.n} --relative {args.relative}",
         }
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(res, indent=1))
-        tmp.replace(path)
+        write_json_atomic(path, res)
         print(json.dumps(res), flush=True)
     write_report(out_dir)
     return 0

@@ -34,6 +34,7 @@ def dirty() -> bool:
 
 def main() -> int:
     import tasks
+    from bench.atomic import write_json_atomic
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--task", action="append")
@@ -65,9 +66,7 @@ def main() -> int:
             summary = json.loads(r.stdout.strip().splitlines()[-1])
             summary["git_rev"] = rev
             summary["command"] = " ".join(["bench", *cmd[1:]])
-            tmp = path.with_suffix(".tmp")
-            tmp.write_text(json.dumps(summary, indent=1))
-            tmp.replace(path)
+            write_json_atomic(path, summary)
             print(f"{task} {setting}@{stream}: {summary['successes']}/{summary['trials']} "
                   f"median steps {summary['median_steps']} failures {summary['failures']}", flush=True)
     write_table(out_dir)
