@@ -88,6 +88,9 @@ class SIDConfig:
     # it ended open_drawer halfway through the pull, where the wrist view of the handle does not
     # change, so the end's timing is not observable (base seed 0: ood 5/10 with "chunk").
     term_from: str = "first"
+    # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
+    # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command).
+    gripper_band: float = 0.0
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
@@ -103,7 +106,7 @@ class SIDConfig:
     def train_dict(self) -> dict:
         """The part that defines training (SID-open and SID-closed share it, and one checkpoint)."""
         d = self.to_dict()
-        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from", "eps_id", "eps_pose",
-                  "max_recoveries", "look_speed", "look_turn", "perception"):
+        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from", "gripper_band",
+                  "eps_id", "eps_pose", "max_recoveries", "look_speed", "look_turn", "perception"):
             d.pop(k)
         return d

@@ -31,6 +31,17 @@ from tasks.geometry import ee_pose_action, rot6d_to_matrix, so3_exp, so3_log
 GRIPPER_OPEN = 1.0
 
 
+def gripper_command(sampled: float, current: float, band: float) -> float:
+    """The binary gripper command (open +1 / closed −1, as in the demos) from a sampled value: a value
+    between would half-close the fingers into a grasp the policy never saw. Within ``band`` of 0 the
+    current command holds (hysteresis); with band 0 it is a plain threshold at 0."""
+    if sampled > band:
+        return GRIPPER_OPEN
+    if sampled < -band or band <= 0:
+        return -GRIPPER_OPEN
+    return current
+
+
 def route(p_id: float, pose_ok: bool, score: float, grasped: bool, cfg, recoveries: int, slid: bool = False) -> str:
     """Alg. 2's branch for one decision: ``policy``, ``field`` or ``recovery``. ``slid``: the field
     has just converged here; sliding again would not move, so the policy runs (Alg. 2 would loop)."""
@@ -214,9 +225,7 @@ class SIDController:
 
     def _pop(self, ee: np.ndarray) -> dict:
         T, grip, term = self._decode(self.queue.pop(0))
-        # the demos' gripper command is binary (open +1 / closed −1): a sampled value in between
-        # would half-close the fingers into a grasp the policy never saw, so it is thresholded at 0
-        new = GRIPPER_OPEN if grip > 0 else -GRIPPER_OPEN
+        new = gripper_command(grip, self.grip, self.cfg.gripper_band)
         # a close, as sid.data.close_steps counts it: this stage's policy commanded open, now closed
         # (pnp_box pushes its flap with fingers closed from the first step: that is no grasp)
         if self.stage_popped and self.grip > 0 > new:

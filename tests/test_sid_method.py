@@ -358,3 +358,12 @@ def test_smoke_training_and_checkpoint_round_trip(tmp_path, monkeypatch):
     (path / "meta.json").write_text(json.dumps({**meta, "train_config": other.train_dict()}))
     with pytest.raises(sm.CheckpointMismatch, match="does not fit"):
         sm.load_model(path, other, demos.id)
+
+
+def test_gripper_command_threshold_and_hysteresis():
+    from sid.pipeline import gripper_command
+
+    assert [gripper_command(v, -1.0, 0.0) for v in (0.3, 0.0, -0.3)] == [1.0, -1.0, -1.0]
+    # with a band, values inside it hold the current command either way; outside it they switch
+    assert [gripper_command(v, -1.0, 0.5) for v in (0.4, -0.4, 0.6)] == [-1.0, -1.0, 1.0]
+    assert [gripper_command(v, 1.0, 0.5) for v in (-0.4, 0.4, -0.6)] == [1.0, 1.0, -1.0]
