@@ -15,6 +15,15 @@ GLOBAL = "global_camera"
 _GL_TO_CV = np.array([1.0, -1.0, -1.0], dtype=np.float32)
 
 
+def _mm_to_cv_m(sel: np.ndarray) -> np.ndarray:
+    """(N, ≥3) int16 GL-frame mm → (N, 3) float32 OpenCV-frame m, one column at a time: numpy's
+    broadcast over a length-3 last axis took ≈ 3 ms for a 384² picture, this ≈ 0.5 ms."""
+    out = np.empty((len(sel), 3), np.float32)
+    for j in range(3):
+        np.multiply(sel[:, j], np.float32(_GL_TO_CV[j] / 1000.0), out=out[:, j], casting="unsafe")
+    return out
+
+
 def capture(env, uid: str, rgb: bool = True) -> dict:
     """Render one camera and return its valid pixels as a cloud in the camera's OpenCV frame:
     ``points`` (N, 3) m, ``seg`` (N,) per-scene segmentation ids, ``rgb`` (N, 3) uint8 (if asked),
@@ -30,7 +39,7 @@ def capture(env, uid: str, rgb: bool = True) -> dict:
         ps = sapien_cam.get_picture("PositionSegmentation").reshape(-1, 4)
         idx = np.flatnonzero(ps[:, 2] < 0)  # take() with indices is ≈ 10× faster than a boolean mask here
         sel = ps.take(idx, axis=0)
-        out = {"points": np.multiply(sel[:, :3], _GL_TO_CV / 1000.0, dtype=np.float32), "seg": sel[:, 3].astype(np.int32)}
+        out = {"points": _mm_to_cv_m(sel), "seg": sel[:, 3].astype(np.int32)}
         if rgb:
             color = sapien_cam.get_picture("Color")
             out["image"] = color[..., :3]

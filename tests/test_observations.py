@@ -53,3 +53,23 @@ def test_global_cloud_is_cropped_to_the_workspace(env):
 def test_unknown_observation_is_refused():
     with pytest.raises(KeyError, match="unknown observation"):
         make_observer(["x_ray"])
+
+
+def test_label_segments_matches_a_membership_pass_per_group():
+    from bench.observations import label_segments
+
+    rng = np.random.default_rng(0)
+    seg = rng.integers(0, 40, 5000)
+    groups = [[3, 4], [7], [10, 11, 12], [45]]  # an id beyond every pixel's is fine
+    ref = np.full(len(seg), -1)
+    for i, g in enumerate(groups):
+        ref[np.isin(seg, g)] = i
+    assert np.array_equal(label_segments(seg, groups), ref)
+    assert (label_segments(seg, []) == -1).all()
+
+
+def test_capture_points_convert_gl_millimetres_to_opencv_metres():
+    from tasks.perception import _mm_to_cv_m
+
+    sel = np.array([[1000, 2000, -500, 9], [-3, 0, -1, 1]], np.int16)
+    assert np.allclose(_mm_to_cv_m(sel), [[1.0, -2.0, 0.5], [-0.003, 0.0, 0.001]])
