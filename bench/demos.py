@@ -205,18 +205,168 @@ def _write_sid_group(group: h5py.Group, data: dict, labels: list[str]) -> None:
     g.attrs["rel_action"] = "T^{ee_t}_{target_t}: measured TCP at t to the pd_ee_pose target commanded at t (robot base)"
 
 
-def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, progress=None, force: bool = False) -> DemoSet:
-    """Record ``n`` successful expert episodes (failures retried with the next seed), or return the
-    existing set with the same id. Written to a temp dir and renamed: no half-written set survives."""
-    import gymnasium as gym
-    from mani_skill.utils.wrappers import RecordEpisode
+class _AttemptRecorder:
+    """One process's env with ManiSkill's RecordEpisode writing into ``out_dir``: records attempt
+    ``a`` of a demo set (episode seed from (task, placement, a, base seed) alone) and keeps it as
+    the next ``traj_<i>`` if the expert succeeded."""
 
+    def __init__(self, task: str, placement: str, seed: int, out_dir: Path):
+        import gymnasium as gym
+        from mani_skill.utils.wrappers import RecordEpisode
+
+        import tasks
+
+        self.task, self.placement, self.seed = task, placement, seed
+        self.info = tasks.get_task(task)
+        env = gym.make(self.info.env_id, placement=PLACEMENTS[placement])
+        self.env = RecordEpisode(env, str(out_dir), trajectory_name=TRAJ_NAME, save_video=False, save_on_reset=False,
+                                 record_reward=False, source_type="motionplanning",
+                                 source_desc=f"sid-bench scripted expert ({task}), bench.demos")
+        self.saved = 0
+
+    def record(self, a: int) -> dict:
+        from bench.seeding import episode_seed
+
+        env, u = self.env, self.env.unwrapped
+        s = episode_seed(self.task, f"demos-{self.placement}", self.placement, a, self.seed)
+        env.reset(seed=s, options={"episode_index": a})
+        expert = self.info.make_expert(env, replan=True)
+        ok, data = record_episode(env, expert, np.random.default_rng(s), u.max_steps)
+        env.flush_trajectory(save=ok)
+        out = {"attempt": a, "seed": s, "ok": ok, "traj": self.saved if ok else None}
+        if ok:
+            _write_sid_group(env._h5_file[f"traj_{self.saved}"], data, [*u.object_keys, "gripper"])
+            self.saved += 1
+        return out
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _attempt_worker(task: str, placement: str, seed: int, out_dir: str, jobs, results) -> None:
+    """A recording process: attempts from ``jobs`` until None; each outcome (or the error) to ``results``."""
+    from bench.cli import _quiet_maniskill
+
+    _quiet_maniskill()
+    rec = _AttemptRecorder(task, placement, seed, Path(out_dir))
+    try:
+        while (a := jobs.get()) is not None:
+            results.put({**rec.record(a), "dir": out_dir})
+    except BaseException as e:  # noqa: BLE001 — reported to the parent, which raises it
+        results.put({"error": f"{type(e).__name__}: {e}"})
+    finally:
+        rec.close()
+
+
+def _max_attempts(n: int) -> int:
+    return 3 * n + 10
+
+
+def _settled(done: dict[int, dict], n: int) -> list[dict] | None:
+    """The attempts in order up to the n-th success once all of them are known, else None."""
+    prefix, ok = [], 0
+    for a in range(len(done)):
+        if a not in done:
+            return None
+        prefix.append(done[a])
+        ok += int(done[a]["ok"])
+        if ok == n:
+            return prefix
+    return None
+
+
+def _record_attempts(task: str, placement: str, seed: int, n: int, tmp: Path, workers: int,
+                     progress=None) -> list[dict]:
+    """Attempts 0, 1, ... until n succeeded (in attempt order), in ``workers`` processes; returns
+    the attempts up to the n-th success. One worker records into ``tmp`` itself; several into
+    ``tmp/w<k>``, merged by the caller."""
+    def fail(done):
+        k = len(done)
+        raise DemoError(f"{task}: the expert failed {k - sum(d['ok'] for d in done.values())} of {k} attempts; not recording")
+
+    done: dict[int, dict] = {}
+    if workers == 1:
+        rec = _AttemptRecorder(task, placement, seed, tmp)
+        try:
+            while (got := _settled(done, n)) is None:
+                if len(done) > _max_attempts(n):
+                    fail(done)
+                r = rec.record(len(done))
+                done[r["attempt"]] = {**r, "dir": str(tmp)}
+                if progress and r["ok"]:
+                    progress(sum(d["ok"] for d in done.values()), n, len(done))
+        finally:
+            rec.close()
+        return got
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")  # SAPIEN's renderer does not survive a fork
+    jobs, results = ctx.Queue(), ctx.Queue()
+    procs = [ctx.Process(target=_attempt_worker, args=(task, placement, seed, str(tmp / f"w{k}"), jobs, results), daemon=True)
+             for k in range(workers)]
+    for p in procs:
+        p.start()
+    sent = 0
+    try:
+        for _ in range(workers):
+            jobs.put(sent)
+            sent += 1
+        while (got := _settled(done, n)) is None:
+            r = results.get()
+            if "error" in r:
+                raise DemoError(f"{task}: a recording process failed: {r['error']}")
+            done[r["attempt"]] = r
+            if progress and r["ok"]:
+                progress(min(n, sum(d["ok"] for d in done.values())), n, len(done))
+            if len(done) > _max_attempts(n) and _settled(done, n) is None:
+                fail(done)
+            if _settled(done, n) is None:
+                jobs.put(sent)  # keep every process busy until the set is settled
+                sent += 1
+        return got
+    finally:
+        for _ in procs:
+            jobs.put(None)
+        for p in procs:
+            p.join(timeout=600)
+            if p.is_alive():
+                p.kill()
+
+
+def _merge_worker_files(tmp: Path, kept: list[dict]) -> None:
+    """``tmp/trajectory.{h5,json}`` from the workers' files: the kept episodes as traj_0, 1, ..."""
+    jsons = {}
+    with h5py.File(tmp / f"{TRAJ_NAME}.h5", "w") as fd:
+        for i, r in enumerate(kept):
+            src = Path(r["dir"])
+            if src not in jsons:
+                jsons[src] = json.loads((src / f"{TRAJ_NAME}.json").read_text())
+            with h5py.File(src / f"{TRAJ_NAME}.h5", "r") as fs:
+                fs.copy(fs[f"traj_{r['traj']}"], fd, name=f"traj_{i}")
+    episodes = []
+    for i, r in enumerate(kept):
+        ep = next(e for e in jsons[Path(r["dir"])]["episodes"] if e["episode_id"] == r["traj"])
+        episodes.append({**ep, "episode_id": i})
+    d = dict(jsons[Path(kept[0]["dir"])])
+    d["episodes"] = episodes
+    (tmp / f"{TRAJ_NAME}.json").write_text(json.dumps(d, indent=2))
+    for src in {Path(r["dir"]) for r in kept} | set(tmp.glob("w*")):
+        shutil.rmtree(src, ignore_errors=True)
+
+
+def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, progress=None, force: bool = False,
+                    workers: int = 1) -> DemoSet:
+    """Record ``n`` successful expert episodes (failures retried with the next seed), or return the
+    existing set with the same id. Written to a temp dir and renamed: no half-written set survives.
+    ``workers`` > 1 records attempts in that many processes and keeps the first ``n`` successes in
+    attempt order: the same set as one process, since each episode depends on its seed alone."""
     import tasks
-    from bench.seeding import episode_seed
 
     info = tasks.get_task(task)
     if n < 1:
         raise DemoError("--n must be ≥ 1")
+    if workers < 1:
+        raise DemoError("--workers must be ≥ 1")
     sid = demo_set_id(task, placement, n, seed)
     final = demo_root() / task / sid
     if (final / "meta.json").exists() and not force:
@@ -227,38 +377,23 @@ def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, pro
     larger = None if force else _larger_set(task, placement, n, seed)
     if larger is not None:
         return _prefix_of(larger, n, sid, tmp, final)
-    env = gym.make(info.env_id, placement=PLACEMENTS[placement])
-    env = RecordEpisode(env, str(tmp), trajectory_name=TRAJ_NAME, save_video=False, save_on_reset=False, record_reward=False,
-                        source_type="motionplanning", source_desc=f"sid-bench scripted expert ({task}), bench.demos")
-    u = env.unwrapped
     t0 = time.time()
-    attempts, failed, seeds, tried = 0, [], [], []
     try:
-        while len(seeds) < n:
-            s = episode_seed(task, f"demos-{placement}", placement, attempts, seed)
-            tried.append(s)
-            attempts += 1
-            env.reset(seed=s, options={"episode_index": attempts - 1})
-            expert = info.make_expert(env, replan=True)
-            ok, data = record_episode(env, expert, np.random.default_rng(s), u.max_steps)
-            env.flush_trajectory(save=ok)
-            if not ok:
-                failed.append(s)
-                if attempts > 3 * n + 10:
-                    raise DemoError(f"{task}: the expert failed {len(failed)} of {attempts} attempts; not recording")
-                continue
-            _write_sid_group(env._h5_file[f"traj_{len(seeds)}"], data, [*u.object_keys, "gripper"])
-            seeds.append(s)
-            if progress:
-                progress(len(seeds), n, attempts)
-    finally:
-        env.close()
-    _fix_json(tmp / f"{TRAJ_NAME}.json", info, sid)
+        attempts = _record_attempts(task, placement, seed, n, tmp, workers, progress)
+        kept = [a for a in attempts if a["ok"]]
+        if workers > 1:
+            _merge_worker_files(tmp, kept)
+        _fix_json(tmp / f"{TRAJ_NAME}.json", info, sid)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     h5_size = (tmp / f"{TRAJ_NAME}.h5").stat().st_size
     meta = {"id": sid, "task": task, "env_id": info.env_id, "placement": placement, "n": n, "base_seed": seed,
-            "episode_seeds": seeds, "attempts": attempts, "failed_seeds": failed, "attempt_seeds": tried, "format": FORMAT_VERSION,
-            "code": code_version(), "wall_s": round(time.time() - t0, 1), "size_mb": round(h5_size / 2**20, 2),
-            "wrist_points": WRIST_POINTS, "global_points": GLOBAL_POINTS}
+            "episode_seeds": [a["seed"] for a in kept], "attempts": len(attempts),
+            "failed_seeds": [a["seed"] for a in attempts if not a["ok"]], "attempt_seeds": [a["seed"] for a in attempts],
+            "format": FORMAT_VERSION, "code": code_version(), "wall_s": round(time.time() - t0, 1),
+            "size_mb": round(h5_size / 2**20, 2), "wrist_points": WRIST_POINTS, "global_points": GLOBAL_POINTS,
+            "workers": workers}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
     if final.exists():
         shutil.rmtree(final)

@@ -56,6 +56,20 @@ def test_recording_the_same_seed_twice_gives_identical_arrays(cache):
     assert not [p for p in (cache / "demos" / "open_drawer").iterdir() if p.name.startswith(".tmp")]
 
 
+def test_recording_in_two_processes_gives_the_same_set(cache):
+    one = record_demo_set("open_drawer", 2, "id", seed=0)  # one process (or test 1's set)
+    ref, ref_json = _arrays(one.h5), json.loads(one.h5.with_suffix(".json").read_text())["episodes"]
+    two = record_demo_set("open_drawer", 2, "id", seed=0, force=True, workers=2)
+    assert two.id == one.id and two.meta["workers"] == 2
+    got = _arrays(two.h5)
+    assert got.keys() == ref.keys()
+    for k in ref:
+        np.testing.assert_array_equal(got[k], ref[k], err_msg=k)
+    assert json.loads(two.h5.with_suffix(".json").read_text())["episodes"] == ref_json
+    assert sorted(p.name for p in two.path.iterdir()) == ["meta.json", "trajectory.h5", "trajectory.json"]
+    assert not [p for p in (cache / "demos" / "open_drawer").iterdir() if p.name.startswith(".tmp")]
+
+
 def test_maniskill_replay_tool_replays_the_demo(pnp_demo):
     meta = json.loads(pnp_demo.h5.with_suffix(".json").read_text())
     assert meta["env_info"]["env_id"] == "tasks.pnp_box:SID-PnPBox-v0"
