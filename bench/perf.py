@@ -4,7 +4,7 @@ Measures in one run, on this machine:
 - physics-only control steps/s (no rendering; the expert's actions on pnp_box),
 - one wrist-camera segmented point-cloud capture (update_render + capture + position/segmentation
   download + back-projection to a camera-frame cloud), ms, after a warm-up (the first capture in a
-  process compiles shaders, ≈ 6 s),
+  process compiles shaders, ≈ 6 s), and the labelled cloud a method gets (``wrist_cloud``), ms,
 - one global-camera RGB capture, ms,
 - one demo frame as `bench demos` records it (wrist cloud, global image and cloud, poses), ms,
 - an expert episode's wall time per task, physics only and with a wrist capture every 8 steps, and
@@ -91,6 +91,10 @@ def main(args) -> int:
     global_capture(u)
     out["global_capture_ms"] = round(1000 * _time(lambda: global_capture(u), 30), 2)
     out["wrist_points"] = int(len(wrist_capture(u)["points"]))
+    from bench.observations import observe_wrist_cloud
+
+    # what a method gets: the capture plus a label (object key / gripper) per point, T^ee_c, grasp
+    out["wrist_cloud_ms"] = round(1000 * _time(lambda: observe_wrist_cloud(env, None), 30), 2)
     import numpy as np
 
     from bench.demos import capture_step
@@ -116,6 +120,7 @@ def main(args) -> int:
         print(f"physics only: {out['physics_steps_per_s']} control steps/s (pnp_box, expert actions)")
         print(f"wrist segmented point-cloud capture: {out['wrist_capture_ms']} ms ({out['wrist_points']} points; "
               f"first capture in the process {out['first_capture_s']} s)")
+        print(f"labelled wrist cloud (bench.observations wrist_cloud: the capture + labels): {out['wrist_cloud_ms']} ms")
         print(f"global RGB capture: {out['global_capture_ms']} ms")
         print(f"one demo frame (bench.demos.capture_step: wrist cloud + global image/cloud + poses): {out['demo_frame_ms']} ms")
         for task, r in per_task.items():
