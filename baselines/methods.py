@@ -230,8 +230,8 @@ class _Curve:
 
 
 # ---------------------------------------------------------------------------------------------- ACT
-# demo key → observation name of the same image (the wrist camera's image is not in the demos)
-IMAGE_KEYS = {"global/rgb": "global_rgb"}
+# demo key → the observation that gives the same image at evaluation (bench.observations)
+IMAGE_KEYS = {"global/rgb": "global_rgb", "wrist/image": "wrist_rgb_small"}
 
 
 def _check_cameras(cfg: ACTConfig) -> None:
@@ -378,15 +378,17 @@ class ACTPolicy:
 
 class ACT(Method):
     name = "act"
-    description = "ACT (Zhao et al. 2023): CVAE transformer over the global RGB image and joint positions, action chunks"
-    observations = ("proprio", "global_rgb")
+    description = "ACT (Zhao et al. 2023): CVAE transformer over the global and wrist RGB images and joint positions, action chunks"
+    observations = ("proprio", "global_rgb", "wrist_rgb_small")  # those of the default cameras; see __init__
     demos = DemoRequest(100, "id")
     eval_streams = ("id",)
-    perception = "global-rgb"
+    perception = "rgb"
     train_group = "act"
 
     def __init__(self, config: ACTConfig | None = None):
         self.cfg = config or ACTConfig()
+        _check_cameras(self.cfg)
+        self.observations = ("proprio", *(IMAGE_KEYS[k] for k in self.cfg.cameras))
 
     def config(self) -> dict:
         return self.cfg.to_dict()

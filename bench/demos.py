@@ -15,7 +15,9 @@ control step t (the observation before action t), so no method re-renders a demo
   the wrist camera's cloud in its OpenCV frame, from the wrist camera alone, per segment
   S = (object keys..., gripper) resampled to P points (``count`` = points visible before
   resampling; 0 → the segment is not in view and its points are zeros); ``wrist/grasped`` (T,)
-  index of the grasped key or −1. Attribute ``labels``: the segment names.
+  index of the grasped key or −1. Attribute ``labels``: the segment names. ``wrist/image``
+  (T, 128, 128, 3) uint8: the wrist camera's RGB image, block-averaged from its 384² (for image
+  policies: ACT).
 - ``T_ee_c`` (4, 4): the hand–eye transform T^{ee}_c (DESIGN.md §3), constant per episode.
 - ``obj_in_cam`` (T, K, 4, 4): ground-truth T^c_obj of every object key (camera = wrist, OpenCV).
 - ``ee_pose`` (T, 4, 4): the TCP pose in the robot base (measured); ``qpos`` (T, 9);
@@ -46,7 +48,7 @@ import numpy as np
 
 from bench.contract import DemoRequest, cache_dir, config_hash
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: wrist/image added
 WRIST_POINTS = 256  # per segment (object key or gripper)
 GLOBAL_POINTS = 1024  # DP3 samples 512–1024 points per frame (Ze et al. 2024, official config); we keep 1024
 KINDS = ("approach", "interact", "return")
@@ -119,11 +121,12 @@ def _resample(n_out: int, n_in: int, rng: np.random.Generator) -> np.ndarray:
 
 def capture_step(env, rng: np.random.Generator) -> dict:
     """Everything ``sid_bench`` stores for the current state (see the module docstring)."""
-    from bench.observations import global_view, observe_proprio, observe_wrist_cloud
-    from tasks.perception import object_in_camera
+    from bench.observations import WRIST_IMAGE_SIZE, downsample, global_view, observe_proprio, wrist_cloud
+    from tasks.perception import WRIST, capture, object_in_camera
 
     u = env.unwrapped
-    wc = observe_wrist_cloud(env, None)
+    cap = capture(env, WRIST, rgb=True)
+    wc = wrist_cloud(env, cap)
     S = len(wc["labels"])
     pts = np.zeros((S, WRIST_POINTS, 3), np.float16)
     rgb = np.zeros((S, WRIST_POINTS, 3), np.uint8)
@@ -139,6 +142,7 @@ def capture_step(env, rng: np.random.Generator) -> dict:
     pro = observe_proprio(env, None)
     return {
         "wrist/points": pts, "wrist/rgb": rgb, "wrist/count": count,
+        "wrist/image": downsample(cap["image"], WRIST_IMAGE_SIZE),
         "wrist/grasped": np.int8(wc["labels"].index(wc["grasped"]) if wc["grasped"] else -1),
         "T_ee_c": wc["T_ee_c"],
         "obj_in_cam": np.stack([object_in_camera(env, k) for k in u.object_keys]).astype(np.float32),
@@ -444,7 +448,7 @@ def _fix_json(path: Path, info, sid: str) -> None:
 
 # ---------------------------------------------------------------------------------------------- checking
 REQUIRED = ("actions", "env_states", "success", "sid_bench")
-SID_FIELDS = {"wrist/points": 4, "wrist/rgb": 4, "wrist/count": 2, "wrist/grasped": 1, "obj_in_cam": 4, "ee_pose": 3,
+SID_FIELDS = {"wrist/points": 4, "wrist/rgb": 4, "wrist/image": 4, "wrist/count": 2, "wrist/grasped": 1, "obj_in_cam": 4, "ee_pose": 3,
               "qpos": 2, "gripper_width": 1, "global/rgb": 4, "global/points": 3, "global/colors": 3, "stage": 1, "kind": 1,
               "approach": 1, "rel_action": 3, "gripper_cmd": 1, "terminate": 1}
 

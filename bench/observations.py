@@ -16,7 +16,8 @@ CPU bottleneck; DESIGN.md §3).
   the wrist camera's frame, and the camera's intrinsics. Privileged: the stand-in a pose
   estimator (e.g. SID's ``noisy-oracle``, DESIGN.md §7) reads, adding its declared noise model;
   a method using it says so in its ``perception`` mode.
-- ``wrist_rgb``: the wrist camera's RGB image.
+- ``wrist_rgb``: the wrist camera's RGB image; ``wrist_rgb_small``: the same as the demos store
+  it (``wrist/image``), block-averaged to ``WRIST_IMAGE_SIZE``².
 - ``global_rgb`` / ``global_cloud``: the fixed global camera's RGB image / its point cloud in the
   world frame, cropped to the workspace above the table.
 """
@@ -31,6 +32,7 @@ from tasks.geometry import inv
 from tasks.perception import GLOBAL, WRIST, capture, extrinsic_cv, hand_eye
 
 GLOBAL_CROP = ((-0.60, 0.60), (-0.60, 0.60), (0.005, 0.80))  # world x, y, z (m): above the table top
+WRIST_IMAGE_SIZE = 128  # the wrist RGB image as image policies get it (the global camera's size)
 
 
 def observe_state(env, raw) -> dict:
@@ -55,9 +57,23 @@ def label_segments(seg: np.ndarray, groups: list[list[int]]) -> np.ndarray:
     return lut[seg]
 
 
+def downsample(image: np.ndarray, size: int) -> np.ndarray:
+    """(H, W, 3) uint8 → (size, size, 3) uint8 by the mean over (H/size × W/size) blocks (H, W
+    multiples of size): the small wrist image the demos store and a policy gets alike."""
+    h, w, c = image.shape
+    if h % size or w % size:
+        raise ValueError(f"image {h}×{w} is not a multiple of {size}")
+    blocks = image.reshape(size, h // size, size, w // size, c).astype(np.float32).mean(axis=(1, 3))
+    return np.round(blocks).astype(np.uint8)
+
+
 def observe_wrist_cloud(env, raw) -> dict:
+    return wrist_cloud(env, capture(env, WRIST, rgb=True))
+
+
+def wrist_cloud(env, cap: dict) -> dict:
+    """The labelled wrist cloud from one wrist capture (``tasks.perception.capture``, with rgb)."""
     u = env.unwrapped
-    cap = capture(env, WRIST, rgb=True)
     labels = [*u.object_keys, "gripper"]
     label = label_segments(cap["seg"], [u.gripper_segmentation_ids() if k == "gripper" else u.segmentation_ids(k)
                                         for k in labels])
@@ -89,6 +105,10 @@ def observe_wrist_rgb(env, raw) -> np.ndarray:
     return capture(env, WRIST, rgb=True)["image"]
 
 
+def observe_wrist_rgb_small(env, raw) -> np.ndarray:
+    return downsample(capture(env, WRIST, rgb=True)["image"], WRIST_IMAGE_SIZE)
+
+
 def global_view(env) -> dict:
     """One global-camera capture: ``image``, and its cloud in the world frame cropped to the
     workspace above the table (``points``, ``rgb``)."""
@@ -115,6 +135,7 @@ OBSERVATIONS: dict[str, Callable] = {
     "proprio": observe_proprio,
     "wrist_cloud": observe_wrist_cloud,
     "wrist_rgb": observe_wrist_rgb,
+    "wrist_rgb_small": observe_wrist_rgb_small,
     "object_poses": observe_object_poses,
     "global_rgb": observe_global_rgb,
     "global_cloud": observe_global_cloud,

@@ -32,7 +32,7 @@ TINY = dict(backbone_width=8, hidden_dim=32, dim_feedforward=64, nheads=2, enc_l
 def _batch(cfg, B=4, seed=0):
     g = torch.Generator().manual_seed(seed)
     state = torch.randn(B, cfg.state_dim, generator=g)
-    images = torch.randn(B, 1, 3, 64, 64, generator=g)
+    images = torch.randn(B, len(cfg.cameras), 3, 64, 64, generator=g)
     actions = torch.randn(B, cfg.chunk_size, cfg.action_dim, generator=g)
     pad = torch.zeros(B, cfg.chunk_size, dtype=torch.bool)
     pad[0, 5:] = True
@@ -66,7 +66,8 @@ def test_shapes_and_the_padding_mask():
     a0, mu0, lv0 = model(state, images)  # inference: z = 0, no encoder
     assert a0.shape == a_hat.shape and mu0 is None and lv0 is None
     tokens, pos = model.image_tokens(images)
-    assert tokens.shape == (4, 4, cfg.hidden_dim) and pos.shape == (4, cfg.hidden_dim)  # 64² / stride 32 = 2 × 2
+    n = 4 * len(cfg.cameras)  # per camera 64² / stride 32 = 2 × 2 tokens
+    assert len(cfg.cameras) == 2 and tokens.shape == (4, n, cfg.hidden_dim) and pos.shape == (n, cfg.hidden_dim)
     # padded targets change neither the CVAE posterior nor the L1 loss; a supervised one does both
     other = actions.clone()
     other[pad] += 100.0
@@ -129,7 +130,7 @@ def test_act_trains_reloads_and_acts_in_the_episode_loop(drawer_demo, drawer_env
     env = drawer_env
     raw, _ = env.reset(seed=5)
     obs = make_observer(method.observations)(env, raw)
-    assert obs["global_rgb"].shape == (128, 128, 3)  # the demos' image size
+    assert obs["global_rgb"].shape == obs["wrist_rgb_small"].shape == (128, 128, 3)  # the demos' image sizes
     ctx = EpisodeContext("open_drawer", "id", "id", 0, 5, env)
     policy.reset(ctx)
     out = policy.act(obs)

@@ -96,6 +96,27 @@ def _env_at(demo, t):
     return env
 
 
+def test_the_wrist_image_a_policy_gets_is_the_one_the_demo_stores(pnp_demo):
+    from bench.observations import make_observer
+
+    meta = json.loads(pnp_demo.h5.with_suffix(".json").read_text())
+    ep = meta["episodes"][0]
+    env = gym.make(meta["env_info"]["env_id"].split(":")[-1], **{k: v for k, v in meta["env_info"]["env_kwargs"].items()
+                                                                  if k != "sim_backend"})
+    try:
+        env.reset(**ep["reset_kwargs"])
+        with h5py.File(pnp_demo.h5, "r") as f:
+            g = f["traj_0"]
+            env.unwrapped.set_state_dict(traj_utils.dict_to_list_of_dicts(g["env_states"])[0])
+            stored = g["sid_bench/wrist/image"][0]
+        got = make_observer(["wrist_rgb_small"])(env, None)["wrist_rgb_small"]
+    finally:
+        env.close()
+    assert stored.shape == got.shape == (128, 128, 3) and stored.dtype == got.dtype == np.uint8
+    assert np.abs(stored.astype(int) - got.astype(int)).mean() < 1.0  # the same render, block-averaged alike
+    assert stored.std() > 5  # a picture, not a blank
+
+
 def test_recorded_object_pose_matches_its_points_and_finger_points_land_on_the_fingers(pnp_demo):
     with h5py.File(pnp_demo.h5, "r") as f:
         sb = f["traj_0/sid_bench"]

@@ -23,11 +23,13 @@ Observations and actions (where this differs from the official setup, and why):
   angles wrap (the recorded roll jumps between −3.14 and +3.14), which an L1 regression cannot
   follow. The policy converts its 10-d output (xyz, rot6d, gripper) back to the 7-d controller
   action; the same conversion of a demo's actions is exact (tested).
-- Observations: the global camera's RGB image (128 × 128) and the joint positions (``qpos``, 9-d:
-  7 arm joints + 2 fingers; official: the 14-d bimanual qpos). The wrist camera's RGB image is
-  available at evaluation (``wrist_rgb``) but is *not* stored in the demos (``bench/demos.py``
-  keeps only the wrist camera's segmented cloud and its colours), so ACT sees the global camera
-  only; official sim ACT uses one camera (``top``) too.
+- Observations: the global camera's RGB image (128 × 128), the wrist camera's RGB image
+  block-averaged from 384² to 128 × 128 (``wrist/image`` in the demos, ``wrist_rgb_small`` at
+  evaluation: the same function), and the joint positions (``qpos``, 9-d: 7 arm joints + 2
+  fingers; official: the 14-d bimanual qpos). Official sim ACT uses one camera (``top``), the real
+  ALOHA four (``cam_high``, ``cam_low``, two wrists); the issue asks for global + wrist. Until
+  session 7 ACT saw the global camera only (the demos had no wrist image): the results at
+  4803b7c (open_drawer) and 033c92a (pnp_box) are of that config.
 - Backbone: ResNet-18 trained from scratch. Official ACT uses torchvision's ImageNet-pretrained
   ResNet-18 with frozen BatchNorm (``backbone.py``: ``pretrained=True, norm_layer=FrozenBatchNorm2d``);
   nothing may be downloaded here, and frozen BatchNorm with untrained statistics is the identity, so
@@ -53,7 +55,7 @@ INFERENCE_ONLY = ("temporal_ensemble", "ensemble_m")
 @dataclass
 class ACTConfig:
     # ---- data ----
-    cameras: tuple[str, ...] = ("global/rgb",)  # official sim: camera_names ['top'] (constants.py SIM_TASK_CONFIGS); wrist RGB not in demos
+    cameras: tuple[str, ...] = ("global/rgb", "wrist/image")  # official sim: ['top'] (constants.py SIM_TASK_CONFIGS); ALOHA: 4 incl. wrists
     state_key: str = "qpos"  # official: qpos (imitate_episodes.py main: state_dim = 14, bimanual ALOHA); ours 9-d Panda
     state_dim: int = 9
     action_dim: int = 10  # xyz + rot6d + gripper (see the module docstring; controller action is 7-d)
