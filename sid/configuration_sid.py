@@ -51,6 +51,8 @@ class SIDConfig:
     id_max_rot: float = 0.26
     id_schedule: str = "cosine"
     # OOD negatives: 1.5–3 × the ID range (6–12 cm, 22–45°), per frame along whole trajectories.
+    # (1.0, 3.0), negatives from the ID range's edge, was tried on hang_cup ood (seed 0, session 7):
+    # 1/10, the same as (1.5, 3.0) on a retrain; not adopted.
     ood_outer: tuple[float, float] = (1.5, 3.0)
 
     # ---------------------------------------------------------------- policy (§III-D)
@@ -89,7 +91,8 @@ class SIDConfig:
     # change, so the end's timing is not observable (base seed 0: ood 5/10 with "chunk").
     term_from: str = "first"
     # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
-    # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command).
+    # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on
+    # hang_cup ood (seed 0, session 7): 0/10 vs 1/10 with 0; the drift it aimed at never crossed 0.
     gripper_band: float = 0.0
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
