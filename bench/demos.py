@@ -322,9 +322,9 @@ def _record_attempts(task: str, placement: str, seed: int, n: int, tmp: Path, wo
             done[r["attempt"]] = r
             if progress and r["ok"]:
                 progress(min(n, sum(d["ok"] for d in done.values())), n, len(done))
-            if len(done) > _max_attempts(n) and _settled(done, n) is None:
-                fail(done)
             if _settled(done, n) is None:
+                if len(done) > _max_attempts(n):
+                    fail(done)
                 jobs.put(sent)  # keep every process busy until the set is settled
                 sent += 1
         return got
