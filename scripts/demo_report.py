@@ -39,6 +39,7 @@ def main() -> int:
     ap.add_argument("--task", action="append")
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--relative", type=int, default=20)
+    ap.add_argument("--workers", type=int, default=1, help="recording processes (the same set as 1)")
     args = ap.parse_args()
     if any(line[:2] != "??" for line in git("status", "--porcelain", "--", "tasks", "bench").splitlines()):
         print("error: tasks/ or bench/ have uncommitted changes; commit first so results name their code", file=sys.stderr)
@@ -51,7 +52,7 @@ def main() -> int:
         if path.exists() and json.loads(path.read_text()).get("git_rev") == rev:
             continue
         t0 = time.time()
-        big = record_demo_set(task, args.n, "id", seed=0)
+        big = record_demo_set(task, args.n, "id", seed=0, workers=args.workers)
         record_s = big.meta["wall_s"] if "derived_from" not in big.meta else None
         sets = {n: record_demo_set(task, n, "id", seed=0) for n in (2, 10) if n < args.n}
         check_demo_file(big.h5)
@@ -61,6 +62,7 @@ def main() -> int:
         rel = [execute_relative(big, i) for i in range(min(args.relative, args.n))]
         res = {
             "task": task, "git_rev": rev, "n": args.n, "demo_set": big.id, "record_s": record_s,
+            "workers": args.workers,
             "record_s_per_demo": None if record_s is None else round(record_s / args.n, 2), "attempts": big.meta["attempts"],
             "failed_and_retried": len(big.meta["failed_seeds"]), "size_mb": big.meta["size_mb"],
             "sets": {str(n): s.id for n, s in sets.items()},
@@ -70,7 +72,7 @@ def main() -> int:
                             "max_pos_err_mm": round(1000 * max(x["max_pos_err_m"] for x in rel), 3),
                             "max_rot_err_deg": round(max(x["max_rot_err_deg"] for x in rel), 3)},
             "wall_s": round(time.time() - t0, 1),
-            "command": f"python scripts/demo_report.py --task {task} --n {args.n} --relative {args.relative}",
+            "command": f"python scripts/demo_report.py --task {task} --n {args.n} --relative {args.relative} --workers {args.workers}",
         }
         write_json_atomic(path, res)
         print(json.dumps(res), flush=True)
@@ -81,12 +83,12 @@ def main() -> int:
 def write_report(out_dir: Path) -> None:
     rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json")) if not p.name.startswith("keyframe")]
     lines = ["# Demo pipeline per task", "",
-             "| task | N | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | relative-EE execution | "
-             "max EE error | rev |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| task | N | workers | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | relative-EE execution | "
+             "max EE error | rev |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in rows:
         rp, re_ = d["maniskill_replay_2"], d["relative_ee"]
         rec = "-" if d["record_s"] is None else f"{d['record_s'] / 60:.1f} min"
-        lines.append(f"| {d['task']} | {d['n']} | {rec} | {d['record_s_per_demo']} | {d['attempts']} ({d['failed_and_retried']}) | "
+        lines.append(f"| {d['task']} | {d['n']} | {d.get('workers', 1)} | {rec} | {d['record_s_per_demo']} | {d['attempts']} ({d['failed_and_retried']}) | "
                      f"{d['size_mb']} | {rp['ok']}/{rp['of']} | {re_['success']}/{re_['of']} | "
                      f"{re_['max_pos_err_mm']} mm / {re_['max_rot_err_deg']}° | {d['git_rev']} |")
     lines += ["", "Each row: the `command` in results/demos/<task>.json, at the revision shown (2 CPU cores)."]
