@@ -219,6 +219,7 @@ def cmd_protocol(args) -> int:
 
 def cmd_demos(args) -> int:
     from bench.demos import DemoError, check_demo_file, record_demo_set
+    from bench.evaluator import demo_workers
 
     if args.check:
         try:
@@ -243,7 +244,7 @@ def cmd_demos(args) -> int:
 
     try:
         ds = record_demo_set(args.task, args.n, args.placement, args.seed, progress=progress, force=args.force,
-                             workers=args.workers)
+                             workers=demo_workers() if args.workers is None else args.workers)
     except DemoError as e:
         raise UsageError(str(e)) from None
     m = ds.meta
@@ -351,8 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--placement", default="id", choices=["id", "ood", "any"])
     pd.add_argument("--seed", type=int, default=0)
     pd.add_argument("--force", action="store_true", help="re-record even if the set exists")
-    pd.add_argument("--workers", type=int, default=1,
-                    help="record in this many processes (the same set as 1: the first n successes in attempt order)")
+    pd.add_argument("--workers", type=int, default=None,
+                    help="record in this many processes (the same set as 1: the first n successes in attempt order); "
+                         "default one per core, at most 4")
     pd.add_argument("--check", metavar="FILE", help="validate a demo .h5 file and say what is wrong")
     pd.set_defaults(func=cmd_demos)
     ptr = sub.add_parser("train", help="train a method on a task (its checkpoint is cached for bench run)")

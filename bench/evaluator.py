@@ -35,6 +35,12 @@ NO_DEMOS = "none"
 DEMO_SEED = 0  # demos come from their own seed stream ("demos-<placement>"), disjoint from every episode stream
 
 
+def demo_workers() -> int:
+    """Processes for recording a demo set (the same set with any count): one per core, at most 4.
+    Measured on 2 cores: pnp_box's 100 demos in 23.0 min with 1, 14.6 min with 2 (results/demos)."""
+    return max(1, min(4, os.cpu_count() or 1))
+
+
 class EvaluationError(Exception):
     """A run cannot start (bad method, missing demos); the message is one line for the user."""
 
@@ -145,7 +151,8 @@ def trained_policy(job: Job):
         if job.demo_set != NO_DEMOS:
             from bench.demos import record_demo_set
 
-            demos = record_demo_set(job.task, method.demos.n, method.demos.placement, DEMO_SEED)  # cached after the first
+            demos = record_demo_set(job.task, method.demos.n, method.demos.placement, DEMO_SEED,  # cached after the first
+                                    workers=demo_workers())
             assert demos.id == job.demo_set, (demos.id, job.demo_set)
         t0 = time.time()
         policy = method.train(demos, job.task, job.profile)

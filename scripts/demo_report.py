@@ -83,12 +83,14 @@ def main() -> int:
 def write_report(out_dir: Path) -> None:
     rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json")) if not p.name.startswith("keyframe")]
     lines = ["# Demo pipeline per task", "",
-             "| task | N | workers | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | relative-EE execution | "
+             "| task | N | workers | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | "
+             "relative-EE execution | "
              "max EE error | rev |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in rows:
         rp, re_ = d["maniskill_replay_2"], d["relative_ee"]
         rec = "-" if d["record_s"] is None else f"{d['record_s'] / 60:.1f} min"
-        lines.append(f"| {d['task']} | {d['n']} | {d.get('workers', 1)} | {rec} | {d['record_s_per_demo']} | {d['attempts']} ({d['failed_and_retried']}) | "
+        lines.append(f"| {d['task']} | {d['n']} | {d.get('workers', 1)} | {rec} | {d['record_s_per_demo']} | "
+                     f"{d['attempts']} ({d['failed_and_retried']}) | "
                      f"{d['size_mb']} | {rp['ok']}/{rp['of']} | {re_['success']}/{re_['of']} | "
                      f"{re_['max_pos_err_mm']} mm / {re_['max_rot_err_deg']}° | {d['git_rev']} |")
     lines += ["", "Each row: the `command` in results/demos/<task>.json, at the revision shown (2 CPU cores)."]
