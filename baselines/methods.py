@@ -20,6 +20,7 @@ import json
 import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -405,6 +406,18 @@ class ACT(Method):
         if ckpt is None:
             ckpt = train_act(self.cfg, demos, n, directory, _printer(self.name, task))
         return ACTPolicy.from_checkpoint(ckpt, self.cfg)
+
+
+class ACTTemporalEnsemble(ACT):
+    """ACT's variant with temporal ensembling (``imitate_episodes.py --temporal_agg``): queried every
+    step, the overlapping chunks' actions averaged with weights exp(−m·i). Inference only, so it
+    shares ACT's checkpoint (the same train group and training config)."""
+
+    name = "act-te"
+    description = "ACT with temporal ensembling (queried every step, exp(-m*i) weights); ACT's checkpoint"
+
+    def __init__(self, config: ACTConfig | None = None):
+        super().__init__(replace(config or ACTConfig(), temporal_ensemble=True))
 
 
 # ---------------------------------------------------------------------------------------------- DP3

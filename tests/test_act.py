@@ -10,7 +10,16 @@ import pytest
 import torch
 
 from baselines.act import ACTConfig, ACTModel, TemporalEnsembler, act_loss
-from baselines.methods import ACT, CHECKPOINT, LOSS_CURVE, CheckpointMismatch, from_controller, load_checkpoint, to_controller
+from baselines.methods import (
+    ACT,
+    CHECKPOINT,
+    LOSS_CURVE,
+    ACTTemporalEnsemble,
+    CheckpointMismatch,
+    from_controller,
+    load_checkpoint,
+    to_controller,
+)
 from bench.contract import EpisodeContext, checkpoint_dir, get_profile
 from tasks.geometry import action_to_ee_pose
 
@@ -147,8 +156,9 @@ def test_act_trains_reloads_and_acts_in_the_episode_loop(drawer_demo, drawer_env
     assert r.failure_reason in ("timeout", None) and r.steps == 10
     assert r.policy_stats == {"queries": 2}  # a chunk of 8, then a second query
 
-    te = ACT(ACTConfig(**TINY, temporal_ensemble=True))
-    assert te.train_config() == method.train_config()  # the variant shares the checkpoint
+    te = ACTTemporalEnsemble(ACTConfig(**TINY))  # the registered variant `act-te`
+    assert te.cfg.temporal_ensemble and te.config() != method.config()  # its own method hash in the records
+    assert checkpoint_dir(te, "open_drawer", drawer_demo.id, smoke) == d  # and ACT's checkpoint
     p_te = te.train(drawer_demo, "open_drawer", smoke)
     p_te.reset(ctx)
     a0 = p_te.act(obs)["action"]
