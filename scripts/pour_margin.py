@@ -1,0 +1,98 @@
+"""pour_water: how far above the 0.6 success threshold the expert's pours end, and whether the
+demos that fail relative-EE execution are the ones with a thin margin.
+
+    .venv/bin/python scripts/pour_margin.py [--n 20] [--out results/demos/pour_water_margin.json]
+
+Per demo of the ID-region set (seed 0): the fraction of water spheres in the cup at the demo's
+last recorded state and its maximum over the demo (read from the stored env states, no stepping),
+and the outcome of executing its relative EE actions through the controller
+(``bench.demos.execute_relative``, the check of issue 3). Refuses a dirty tasks/ or bench/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def git(*args: str) -> str:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+
+
+def fractions(demo, index: int) -> list[float]:
+    """Water fraction in the cup at every recorded state of demo ``index``."""
+    import json
+
+    import gymnasium as gym
+    import h5py
+    from mani_skill.trajectory import utils as traj_utils
+
+    import tasks
+
+    meta = json.loads((demo.path / "trajectory.json").read_text())
+    ep = meta["episodes"][index]
+    env = gym.make(tasks.get_task(demo.task).env_id,
+                   **{k: v for k, v in meta["env_info"]["env_kwargs"].items() if k != "sim_backend"})
+    try:
+        env.reset(**ep["reset_kwargs"])
+        with h5py.File(demo.h5, "r") as f:
+            states = traj_utils.dict_to_list_of_dicts(f[f"traj_{ep['episode_id']}"]["env_states"])
+        out = []
+        for s in states:
+            env.unwrapped.set_state_dict(s)
+            out.append(float(env.unwrapped.water_in_cup().mean()))
+        return out
+    finally:
+        env.close()
+
+
+def main() -> int:
+    from bench.cli import _quiet_maniskill
+
+    _quiet_maniskill()
+    from bench.atomic import write_json_atomic
+    from bench.demos import execute_relative, record_demo_set
+    from bench.evaluator import demo_workers
+    from tasks.pour_water import WaterSpec
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=20)
+    ap.add_argument("--out", default=str(ROOT / "results" / "demos" / "pour_water_margin.json"))
+    args = ap.parse_args()
+    if any(line[:2] != "??" for line in git("status", "--porcelain", "--", "tasks", "bench").splitlines()):
+        print("error: tasks/ or bench/ have uncommitted changes; commit first so results name their code", file=sys.stderr)
+        return 2
+    t0 = time.time()
+    demo = record_demo_set("pour_water", args.n, "id", seed=0, workers=demo_workers())
+    threshold = WaterSpec().pour_fraction
+    rows = []
+    for i in range(args.n):
+        fr = fractions(demo, i)
+        rel = execute_relative(demo, i)
+        rows.append({"index": i, "final": round(fr[-1], 3), "max": round(max(fr), 3),
+                     "relative_success": bool(rel["success"]), "max_pos_err_mm": round(1000 * rel["max_pos_err_m"], 3)})
+        print(rows[-1], flush=True)
+    final = np.array([r["final"] for r in rows])
+    ok = np.array([r["relative_success"] for r in rows])
+    res = {"task": "pour_water", "git_rev": git("rev-parse", "--short", "HEAD"), "demo_set": demo.id, "n": args.n,
+           "threshold": threshold, "final_fraction": {"min": float(final.min()), "median": float(np.median(final)),
+                                                       "max": float(final.max())},
+           "relative_success": int(ok.sum()),
+           "final_fraction_of_relative_failures": sorted(float(f) for f in final[~ok]),
+           "demos": rows, "wall_s": round(time.time() - t0, 1),
+           "command": f"python scripts/pour_margin.py --n {args.n}"}
+    write_json_atomic(Path(args.out), res)
+    print({k: v for k, v in res.items() if k != "demos"})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
