@@ -89,8 +89,9 @@ class ACTConfig:
     lr_backbone: float = 1e-4  # CPU budget: imitate_episodes.py lr_backbone = 1e-5 for a pretrained backbone; ours trains from scratch
     weight_decay: float = 1e-4  # detr/main.py --weight_decay 1e-4 (AdamW, build_ACT_model_and_optimizer)
     batch_size: int = 8  # README --batch_size 8
-    # CPU budget: README --num_epochs 2000 = 20 000 steps for 80 training demos (see above) → 9000, ≈ 30 min
-    # at 0.196 s/step (2 threads, idle, measured 2026-12-15; 1 thread under load: 0.44 s); × profile.train_scale
+    # CPU budget: README --num_epochs 2000 = 20 000 steps for 80 training demos (see above) → 9000 (× profile.
+    # train_scale). Idle, 2 threads: 0.196 s/step with one camera on open_drawer (2026-12-15), 0.32–0.38 s on
+    # pnp_box's set; with both cameras 0.50 s/step on pnp_box, ≈ 76 min (session 8), inside the 90 min
     train_steps: int = 9000
     seed: int = 0  # README --seed 0
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code
