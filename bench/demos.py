@@ -512,10 +512,18 @@ def check_demo_file(path: str | Path) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- replays
-def execute_relative(demo: DemoSet, index: int) -> dict:
+SETTLE_STEPS = 10  # 0.5 s at 20 Hz
+
+
+def execute_relative(demo: DemoSet, index: int, settle: int = SETTLE_STEPS) -> dict:
     """Execute demo ``index``'s relative EE actions through the controller from its first state
     (each target = the measured TCP pose · rel_action[t], as an egocentric policy acts) and compare
-    the EE path with the recorded one. Returns success and the max position / rotation errors."""
+    the EE path with the recorded one. Returns the max position / rotation errors, ``success``
+    within the recorded length, and ``success_settled``: also within ``settle`` more steps holding
+    the last target. A demo ends at its first successful step, so a task whose success is a
+    threshold on a chaotic quantity (pour_water: the fraction of water in the cup) ends right at
+    the threshold, and a replay one sphere short at that step fails the strict check although the
+    water still in flight lands a moment later."""
     import gymnasium as gym
     from mani_skill.trajectory import utils as traj_utils
 
@@ -541,8 +549,14 @@ def execute_relative(demo: DemoSet, index: int) -> dict:
             e = inv(ref[t]) @ ee
             dp = max(dp, float(np.linalg.norm(e[:3, 3])))
             dr = max(dr, float(np.degrees(rotation_angle(e[:3, :3]))))
-            _, _, _, _, inf = env.step(ee_pose_action(ee @ rel[t], float(grip[t])))
+            target = ee_pose_action(ee @ rel[t], float(grip[t]))
+            _, _, _, _, inf = env.step(target)
             success = success or bool(inf["success"][0])
-        return {"index": index, "success": success, "max_pos_err_m": dp, "max_rot_err_deg": dr, "steps": len(rel)}
+        settled = success
+        for _ in range(settle if not success else 0):
+            _, _, _, _, inf = env.step(target)
+            settled = settled or bool(inf["success"][0])
+        return {"index": index, "success": success, "success_settled": settled, "max_pos_err_m": dp,
+                "max_rot_err_deg": dr, "steps": len(rel)}
     finally:
         env.close()

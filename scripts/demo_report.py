@@ -33,7 +33,7 @@ def main() -> int:
     _quiet_maniskill()
     import tasks
     from bench.atomic import write_json_atomic
-    from bench.demos import check_demo_file, execute_relative, record_demo_set
+    from bench.demos import SETTLE_STEPS, check_demo_file, execute_relative, record_demo_set
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--task", action="append")
@@ -69,6 +69,7 @@ def main() -> int:
             "maniskill_replay_2": {"ok": int(m.group(2)) if m else None, "of": int(m.group(3)) if m else None,
                                    "returncode": r.returncode},
             "relative_ee": {"success": sum(x["success"] for x in rel), "of": len(rel),
+                            "success_settled": sum(x["success_settled"] for x in rel), "settle_steps": SETTLE_STEPS,
                             "max_pos_err_mm": round(1000 * max(x["max_pos_err_m"] for x in rel), 3),
                             "max_rot_err_deg": round(max(x["max_rot_err_deg"] for x in rel), 3)},
             "wall_s": round(time.time() - t0, 1),
@@ -84,16 +85,19 @@ def write_report(out_dir: Path) -> None:
     rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json")) if not p.name.startswith("keyframe")]
     lines = ["# Demo pipeline per task", "",
              "| task | N | workers | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | "
-             "relative-EE execution | "
+             "relative-EE execution (+ settle) | "
              "max EE error | rev |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in rows:
         rp, re_ = d["maniskill_replay_2"], d["relative_ee"]
         rec = "-" if d["record_s"] is None else f"{d['record_s'] / 60:.1f} min"
+        settled = f" ({re_['success_settled']})" if "success_settled" in re_ else ""
         lines.append(f"| {d['task']} | {d['n']} | {d.get('workers', 1)} | {rec} | {d['record_s_per_demo']} | "
                      f"{d['attempts']} ({d['failed_and_retried']}) | "
-                     f"{d['size_mb']} | {rp['ok']}/{rp['of']} | {re_['success']}/{re_['of']} | "
+                     f"{d['size_mb']} | {rp['ok']}/{rp['of']} | {re_['success']}/{re_['of']}{settled} | "
                      f"{re_['max_pos_err_mm']} mm / {re_['max_rot_err_deg']}° | {d['git_rev']} |")
-    lines += ["", "Each row: the `command` in results/demos/<task>.json, at the revision shown (2 CPU cores)."]
+    lines += ["", "Each row: the `command` in results/demos/<task>.json, at the revision shown (2 CPU cores). "
+              "Relative-EE execution: successes within the demo's length (in brackets: also within "
+              "`bench.demos.SETTLE_STEPS` more steps holding the last target, where measured)."]
     (out_dir / "report.md").write_text("\n".join(lines) + "\n")
 
 

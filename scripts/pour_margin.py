@@ -59,7 +59,7 @@ def main() -> int:
 
     _quiet_maniskill()
     from bench.atomic import write_json_atomic
-    from bench.demos import execute_relative, record_demo_set
+    from bench.demos import SETTLE_STEPS, execute_relative, record_demo_set
     from bench.evaluator import demo_workers
     from tasks.pour_water import WaterSpec
 
@@ -78,14 +78,16 @@ def main() -> int:
         fr = fractions(demo, i)
         rel = execute_relative(demo, i)
         rows.append({"index": i, "final": round(fr[-1], 3), "max": round(max(fr), 3),
-                     "relative_success": bool(rel["success"]), "max_pos_err_mm": round(1000 * rel["max_pos_err_m"], 3)})
+                     "relative_success": bool(rel["success"]),
+                     "relative_success_settled": bool(rel["success_settled"]), "max_pos_err_mm": round(1000 * rel["max_pos_err_m"], 3)})
         print(rows[-1], flush=True)
     final = np.array([r["final"] for r in rows])
     ok = np.array([r["relative_success"] for r in rows])
     res = {"task": "pour_water", "git_rev": git("rev-parse", "--short", "HEAD"), "demo_set": demo.id, "n": args.n,
            "threshold": threshold, "final_fraction": {"min": float(final.min()), "median": float(np.median(final)),
                                                        "max": float(final.max())},
-           "relative_success": int(ok.sum()),
+           "relative_success": int(ok.sum()), "relative_success_settled": sum(r["relative_success_settled"] for r in rows),
+           "settle_steps": SETTLE_STEPS,
            "final_fraction_of_relative_failures": sorted(float(f) for f in final[~ok]),
            "demos": rows, "wall_s": round(time.time() - t0, 1),
            "command": f"python scripts/pour_margin.py --n {args.n}"}

@@ -82,7 +82,7 @@ def test_maniskill_replay_tool_replays_the_demo(pnp_demo):
 
 def test_relative_ee_actions_through_the_controller_reproduce_the_path(pnp_demo):
     r = execute_relative(pnp_demo, 0)
-    assert r["success"]
+    assert r["success"] and r["success_settled"]
     assert r["max_pos_err_m"] < 0.005 and r["max_rot_err_deg"] < 2.0
 
 
