@@ -89,6 +89,11 @@ class SIDConfig:
     # fresh observation. "chunk" = terminate at the first executed step above ε_term (a prediction):
     # it ended open_drawer halfway through the pull, where the wrist view of the handle does not
     # change, so the end's timing is not observable (base seed 0: ood 5/10 with "chunk").
+    # "ensemble" = "first", with the first step's value averaged with what the previous chunk, run to
+    # its end just before, predicted for this step: ends the "one step from the end" loop where each
+    # query predicts the end at its step 1 (> ε_term) but 0.35–0.47 at its step 0 (multi_pnp_box
+    # open_box, base seed 0, session 8: the closed loop then drifted, p_ID fell and the field and the
+    # policy alternated for 1200 steps).
     term_from: str = "first"
     # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
     # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on

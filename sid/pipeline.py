@@ -109,6 +109,7 @@ class SIDController:
         self.field_count = 0
         self.slid = False  # the field converged at the current state and no policy step has run since
         self.return_steps = 0
+        self.term_ahead: tuple | None = None  # ((step, stage), termination the last chunk predicted there)
         self.stats = Stats()
 
     # ------------------------------------------------------------------ helpers
@@ -213,13 +214,18 @@ class SIDController:
         return None
 
     def _query(self, c, width: float, ee: np.ndarray) -> dict:
-        chunk = self.policy_fn(c, width, self.stage, self._progress(ee))
+        chunk = np.array(self.policy_fn(c, width, self.stage, self._progress(ee)), dtype=np.float64)
         self.slid = False
         self.stats.policy_queries += 1
+        if self.cfg.term_from == "ensemble" and self.term_ahead is not None and self.term_ahead[0] == (self.t, self.stage):
+            # the chunk before this one ran to its end just now and predicted this step's termination too
+            chunk[0, TERM_DIM] = 0.5 * (chunk[0, TERM_DIM] + self.term_ahead[1])
         queue = list(chunk[: self.cfg.n_exec])
-        if self.cfg.term_from == "first":  # see SIDConfig.term_from: a planned end cuts the chunk there
+        if self.cfg.term_from in ("first", "ensemble"):  # see SIDConfig.term_from: a planned end cuts the chunk there
             later = [k for k in range(1, len(queue)) if queue[k][TERM_DIM] > self.cfg.eps_term]
             queue = queue[: later[0]] if later else queue
+        # the termination this chunk predicts for the step after its executed part (where the next query is)
+        self.term_ahead = ((self.t + len(queue), self.stage), float(chunk[len(queue), TERM_DIM])) if len(queue) < len(chunk) else None
         self.queue = queue
         return self._pop(ee)
 

@@ -225,6 +225,26 @@ def test_termination_is_decided_on_the_observed_state():
         assert [k for k, _ in s.log].count("policy") == (1 if mode == "chunk" else 2)
 
 
+def test_ensembled_termination_ends_the_one_step_from_the_end_loop():
+    """Each query says "not yet" at its first step (0.4) and "ended" from its second on (0.8):
+    term_from="first" executes one step and asks again, forever; "ensemble" averages the first step
+    with the previous chunk's prediction for it (0.6 > ε_term) and ends at the second query."""
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    for mode, ends in (("first", False), ("ensemble", True)):
+        s = _Script(field_norms=[0.01], p_ids=[], terms=[])
+
+        def policy(c, width, stage, progress, s=s):
+            chunk = s.policy(c, width, stage, progress)
+            chunk[0, 10], chunk[1:, 10] = 0.4, 0.8
+            return chunk
+
+        ctrl = SIDController(replace(SIDConfig(), term_from=mode), False, ["a"], s.canon, s.field, policy, s.p_id)
+        outs = [ctrl.act(_obs(ee)) for _ in range(6)]
+        assert any(o["terminate"] for o in outs) == ends, mode
+        if ends:
+            assert [o["terminate"] for o in outs][:2] == [False, True]
+
+
 def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
     """The policy gets zeros until it closes the gripper after an open command of its own in this
     stage, then T_close⁻¹·T_now of the measured EE poses; the next stage starts at zero again (a
