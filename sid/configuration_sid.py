@@ -93,7 +93,8 @@ class SIDConfig:
     # its end just before, predicted for this step: ends the "one step from the end" loop where each
     # query predicts the end at its step 1 (> ε_term) but 0.35–0.47 at its step 0 (multi_pnp_box
     # open_box, base seed 0, session 8: the closed loop then drifted, p_ID fell and the field and the
-    # policy alternated for 1200 steps).
+    # policy alternated for 1200 steps). sid-closed there, ood, one checkpoint, 10 trials: 7/10 with
+    # "ensemble", 1/10 with "first". Not yet the default: the other tasks are not checked with it.
     term_from: str = "first"
     # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
     # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on
