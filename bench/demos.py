@@ -40,6 +40,8 @@ import os
 import shutil
 import subprocess
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -515,6 +517,29 @@ def check_demo_file(path: str | Path) -> dict:
 SETTLE_STEPS = 10  # 0.5 s at 20 Hz
 
 
+@contextmanager
+def demo_env(demo: DemoSet, index: int) -> Iterator[tuple]:
+    """The env of demo ``index`` (its env id and kwargs), reset as it was recorded; yields (env,
+    the trajectory's h5 group name, its env states as a list of state dicts). Closed on exit."""
+    import gymnasium as gym
+    from mani_skill.trajectory import utils as traj_utils
+
+    import tasks
+
+    meta = json.loads((demo.path / f"{TRAJ_NAME}.json").read_text())
+    ep = meta["episodes"][index]
+    env = gym.make(tasks.get_task(demo.task).env_id,
+                   **{k: v for k, v in meta["env_info"]["env_kwargs"].items() if k != "sim_backend"})
+    try:
+        env.reset(**ep["reset_kwargs"])
+        name = f"traj_{ep['episode_id']}"
+        with h5py.File(demo.h5, "r") as f:
+            states = traj_utils.dict_to_list_of_dicts(f[name]["env_states"])
+        yield env, name, states
+    finally:
+        env.close()
+
+
 def execute_relative(demo: DemoSet, index: int, settle: int = SETTLE_STEPS) -> dict:
     """Execute demo ``index``'s relative EE actions through the controller from its first state
     (each target = the measured TCP pose · rel_action[t], as an egocentric policy acts) and compare
@@ -524,21 +549,12 @@ def execute_relative(demo: DemoSet, index: int, settle: int = SETTLE_STEPS) -> d
     threshold on a chaotic quantity (pour_water: the fraction of water in the cup) ends right at
     the threshold, and a replay one sphere short at that step fails the strict check although the
     water still in flight lands a moment later."""
-    import gymnasium as gym
-    from mani_skill.trajectory import utils as traj_utils
-
-    import tasks
     from tasks.geometry import ee_pose_action, inv, rotation_angle
 
-    meta = json.loads((demo.path / f"{TRAJ_NAME}.json").read_text())
-    ep = meta["episodes"][index]
-    info = tasks.get_task(demo.task)
-    env = gym.make(info.env_id, **{k: v for k, v in meta["env_info"]["env_kwargs"].items() if k != "sim_backend"})
-    try:
-        env.reset(**ep["reset_kwargs"])
+    with demo_env(demo, index) as (env, name, states):
+        env.unwrapped.set_state_dict(states[0])
         with h5py.File(demo.h5, "r") as f:
-            g = f[f"traj_{ep['episode_id']}"]
-            env.unwrapped.set_state_dict(traj_utils.dict_to_list_of_dicts(g["env_states"])[0])
+            g = f[name]
             rel = g["sid_bench/rel_action"][:].astype(np.float64)
             grip = g["sid_bench/gripper_cmd"][:]
             ref = g["sid_bench/ee_pose"][:].astype(np.float64)
@@ -558,5 +574,3 @@ def execute_relative(demo: DemoSet, index: int, settle: int = SETTLE_STEPS) -> d
             settled = settled or bool(inf["success"][0])
         return {"index": index, "success": success, "success_settled": settled, "max_pos_err_m": dp,
                 "max_rot_err_deg": dr, "steps": len(rel)}
-    finally:
-        env.close()

@@ -29,29 +29,14 @@ def git(*args: str) -> str:
 
 def fractions(demo, index: int) -> list[float]:
     """Water fraction in the cup at every recorded state of demo ``index``."""
-    import json
+    from bench.demos import demo_env
 
-    import gymnasium as gym
-    import h5py
-    from mani_skill.trajectory import utils as traj_utils
-
-    import tasks
-
-    meta = json.loads((demo.path / "trajectory.json").read_text())
-    ep = meta["episodes"][index]
-    env = gym.make(tasks.get_task(demo.task).env_id,
-                   **{k: v for k, v in meta["env_info"]["env_kwargs"].items() if k != "sim_backend"})
-    try:
-        env.reset(**ep["reset_kwargs"])
-        with h5py.File(demo.h5, "r") as f:
-            states = traj_utils.dict_to_list_of_dicts(f[f"traj_{ep['episode_id']}"]["env_states"])
-        out = []
+    out = []
+    with demo_env(demo, index) as (env, _, states):
         for s in states:
             env.unwrapped.set_state_dict(s)
             out.append(float(env.unwrapped.water_in_cup().mean()))
-        return out
-    finally:
-        env.close()
+    return out
 
 
 def main() -> int:
