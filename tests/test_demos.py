@@ -7,16 +7,14 @@ import os
 import subprocess
 import sys
 
-import gymnasium as gym
 import h5py
 import numpy as np
 import pytest
 import trimesh
-from mani_skill.trajectory import utils as traj_utils
 from scipy.spatial import cKDTree
 
 from bench.dataset import DemoWindows
-from bench.demos import DemoError, check_demo_file, execute_relative, record_demo_set
+from bench.demos import DemoError, check_demo_file, demo_env, execute_relative, record_demo_set
 from tasks.geometry import inv, pose_to_matrix
 
 
@@ -86,32 +84,14 @@ def test_relative_ee_actions_through_the_controller_reproduce_the_path(pnp_demo)
     assert r["max_pos_err_m"] < 0.005 and r["max_rot_err_deg"] < 2.0
 
 
-def _env_at(demo, t):
-    meta = json.loads(demo.h5.with_suffix(".json").read_text())
-    ep = meta["episodes"][0]
-    env = gym.make("SID-PnPBox-v0", placement="id")
-    env.reset(**ep["reset_kwargs"])
-    with h5py.File(demo.h5, "r") as f:
-        env.unwrapped.set_state_dict(traj_utils.dict_to_list_of_dicts(f["traj_0/env_states"])[t])
-    return env
-
-
 def test_the_wrist_image_a_policy_gets_is_the_one_the_demo_stores(pnp_demo):
     from bench.observations import make_observer
 
-    meta = json.loads(pnp_demo.h5.with_suffix(".json").read_text())
-    ep = meta["episodes"][0]
-    env = gym.make(meta["env_info"]["env_id"].split(":")[-1], **{k: v for k, v in meta["env_info"]["env_kwargs"].items()
-                                                                  if k != "sim_backend"})
-    try:
-        env.reset(**ep["reset_kwargs"])
+    with demo_env(pnp_demo, 0) as (env, name, states):
+        env.unwrapped.set_state_dict(states[0])
         with h5py.File(pnp_demo.h5, "r") as f:
-            g = f["traj_0"]
-            env.unwrapped.set_state_dict(traj_utils.dict_to_list_of_dicts(g["env_states"])[0])
-            stored = g["sid_bench/wrist/image"][0]
+            stored = f[name]["sid_bench/wrist/image"][0]
         got = make_observer(["wrist_rgb_small"])(env, None)["wrist_rgb_small"]
-    finally:
-        env.close()
     assert stored.shape == got.shape == (128, 128, 3) and stored.dtype == got.dtype == np.uint8
     assert np.abs(stored.astype(int) - got.astype(int)).mean() < 1.0  # the same render, block-averaged alike
     assert stored.std() > 5  # a picture, not a blank
@@ -126,29 +106,29 @@ def test_recorded_object_pose_matches_its_points_and_finger_points_land_on_the_f
         T_c_obj = sb["obj_in_cam"][t].astype(np.float64)
         T_ee_c, ee = sb["T_ee_c"][:].astype(np.float64), sb["ee_pose"][t].astype(np.float64)
         count = sb["wrist/count"][t]
-    env = _env_at(pnp_demo, t)
-    u = env.unwrapped
-    # the pick object (one rigid body): its points, put in its recorded pose's frame, lie on its model surface
-    k = labels.index("object")
-    assert count[k] > 100
-    p_obj = (inv(T_c_obj[k]) @ np.c_[pts[k], np.ones(len(pts[k]))].T).T[:, :3]
-    d, _ = cKDTree(u.model_points("object", 20000)).query(p_obj)
-    assert np.median(d) < 0.002 and np.percentile(d, 95) < 0.004
-    # a wrong pose does not fit: 2 cm higher, the same (mostly top-face) points are off the surface
-    d_bad, _ = cKDTree(u.model_points("object", 20000) + [0, 0, 0.02]).query(p_obj)
-    assert np.median(d_bad) > 0.005
-    # gripper points through T^{ee}_c and the recorded EE pose land on the hand/finger meshes
-    g = labels.index("gripper")
-    pw = (u.base_pose() @ ee @ T_ee_c @ np.c_[pts[g], np.ones(len(pts[g]))].T).T[:, :3]
-    meshes = []
-    for name in ("panda_hand", "panda_leftfinger", "panda_rightfinger"):
-        link = u.agent.robot.links_map[name]
-        m = link.generate_mesh(lambda *_: True, "visual_test")[0].copy()
-        m.apply_transform(pose_to_matrix(link.pose))
-        meshes.append(m)
-    d, _ = cKDTree(trimesh.util.concatenate(meshes).sample(60000)).query(pw)
-    assert np.percentile(d, 95) < 0.004
-    env.close()
+    with demo_env(pnp_demo, 0) as (env, _, states):
+        env.unwrapped.set_state_dict(states[t])
+        u = env.unwrapped
+        # the pick object (one rigid body): its points, put in its recorded pose's frame, lie on its model surface
+        k = labels.index("object")
+        assert count[k] > 100
+        p_obj = (inv(T_c_obj[k]) @ np.c_[pts[k], np.ones(len(pts[k]))].T).T[:, :3]
+        d, _ = cKDTree(u.model_points("object", 20000)).query(p_obj)
+        assert np.median(d) < 0.002 and np.percentile(d, 95) < 0.004
+        # a wrong pose does not fit: 2 cm higher, the same (mostly top-face) points are off the surface
+        d_bad, _ = cKDTree(u.model_points("object", 20000) + [0, 0, 0.02]).query(p_obj)
+        assert np.median(d_bad) > 0.005
+        # gripper points through T^{ee}_c and the recorded EE pose land on the hand/finger meshes
+        g = labels.index("gripper")
+        pw = (u.base_pose() @ ee @ T_ee_c @ np.c_[pts[g], np.ones(len(pts[g]))].T).T[:, :3]
+        meshes = []
+        for name in ("panda_hand", "panda_leftfinger", "panda_rightfinger"):
+            link = u.agent.robot.links_map[name]
+            m = link.generate_mesh(lambda *_: True, "visual_test")[0].copy()
+            m.apply_transform(pose_to_matrix(link.pose))
+            meshes.append(m)
+        d, _ = cKDTree(trimesh.util.concatenate(meshes).sample(60000)).query(pw)
+        assert np.percentile(d, 95) < 0.004
 
 
 def test_reader_windows_and_stored_stats(pnp_demo):
