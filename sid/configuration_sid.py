@@ -81,6 +81,11 @@ class SIDConfig:
     ood_batch: int = 64
     lr: float = 3e-4
     weight_decay: float = 1e-6
+    # Added to the demo set's seed for every draw of the training (field poses, augmentation, the
+    # nets' initialisation and batches): 0, 1, 2 … are independent trainings of one config on one
+    # demo set, to measure training variance before adopting a change (session 7: two retrains of one
+    # hang_cup config gave 1/10 and 4/10 on the same episodes).
+    train_seed: int = 0
 
     # ---------------------------------------------------------------- inference (§III-E, Alg. 1–2)
     eps_term: float = 0.5  # termination dimension is trained on {0, 1}

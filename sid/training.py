@@ -127,10 +127,12 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
     p, r6 = field_input(X, omega, K, cfg.sigma_p)
     Y = torch.as_tensor(Y, dtype=torch.float32)
     K = torch.as_tensor(K)
+    seed = int(rng.integers(2**31))
+    torch.manual_seed(seed)  # the net's initialisation (it was unseeded before session 9)
     net = FieldNet(n_keys, cfg.field_hidden, cfg.field_layers)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.field_lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, steps))
-    g = torch.Generator().manual_seed(int(rng.integers(2**31)))
+    g = torch.Generator().manual_seed(seed)
     curve = []
     for step in range(steps):
         idx = torch.randint(len(Y), (cfg.field_batch,), generator=g)

@@ -380,6 +380,30 @@ def test_smoke_training_and_checkpoint_round_trip(tmp_path, monkeypatch):
         sm.load_model(path, other, demos.id)
 
 
+def test_train_seed_gives_an_independent_but_reproducible_training(tmp_path, monkeypatch):
+    """Same train_seed twice: equal weights; another train_seed: other weights, another checkpoint."""
+    monkeypatch.setenv("SID_BENCH_CACHE", str(tmp_path / "cache"))
+    from bench.contract import checkpoint_dir, get_profile, method_hash
+    from bench.demos import record_demo_set
+    from sid import method as sm
+
+    demos = record_demo_set("open_drawer", 1, "id", 0)
+    cfg = replace(sm.SIDClosed().cfg, omega_ood_views=2, field_train_steps=20, train_steps=20, field_samples=2000)
+    prof = get_profile("smoke")
+
+    def weights(c):
+        out = sm.train_sid(demos, "open_drawer", c, prof, log=None)
+        return torch.cat([p.detach().flatten() for p in [*out["field"].parameters(), *out["policy"].parameters()]])
+
+    a, b, other = weights(cfg), weights(cfg), weights(replace(cfg, train_seed=1))
+    assert torch.equal(a, b)
+    assert not torch.allclose(a, other)
+    m0, m1 = sm.SIDClosed(), sm.SIDClosed()
+    m1.cfg = replace(m1.cfg, train_seed=1)
+    assert method_hash(m0) != method_hash(m1)
+    assert checkpoint_dir(m0, "open_drawer", demos.id, prof) != checkpoint_dir(m1, "open_drawer", demos.id, prof)
+
+
 def test_gripper_command_threshold_and_hysteresis():
     from sid.pipeline import gripper_command
 
