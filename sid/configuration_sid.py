@@ -99,8 +99,12 @@ class SIDConfig:
     # query predicts the end at its step 1 (> ε_term) but 0.35–0.47 at its step 0 (multi_pnp_box
     # open_box, base seed 0, session 8: the closed loop then drifted, p_ID fell and the field and the
     # policy alternated for 1200 steps). sid-closed there, ood, one checkpoint, 10 trials: 7/10 with
-    # "ensemble", 1/10 with "first". Not yet the default: the other tasks are not checked with it.
+    # "ensemble", 1/10 with "first". Not the default: on the five other tasks (session 9, dcb9019, 70
+    # paired episodes) it ended final stages 1–24 steps early, before success held: 36/70 vs 39/70.
+    # "patience" = "first", but after term_patience queries in a row that each planned the end at
+    # their step 1 and not at step 0, the last one terminates: only that loop changes.
     term_from: str = "first"
+    term_patience: int = 3  # 3 one-step queries = 0.15 s at 20 Hz; the multi_pnp_box loop ran 10+
     # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
     # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on
     # hang_cup ood (seed 0, session 7): 0/10 vs 1/10 with 0; the drift it aimed at never crossed 0.
@@ -120,7 +124,8 @@ class SIDConfig:
     def train_dict(self) -> dict:
         """The part that defines training (SID-open and SID-closed share it, and one checkpoint)."""
         d = self.to_dict()
-        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from", "gripper_band",
+        for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from",
+                  "term_patience", "gripper_band",
                   "eps_id", "eps_pose", "max_recoveries", "look_speed", "look_turn", "perception"):
             d.pop(k)
         return d

@@ -245,6 +245,31 @@ def test_ensembled_termination_ends_the_one_step_from_the_end_loop():
             assert [o["terminate"] for o in outs][:2] == [False, True]
 
 
+def test_patient_termination_ends_the_loop_only():
+    """term_from="patience": the one-step-from-the-end loop ends at the term_patience-th query in a
+    row; a chunk that runs to its planned end and is then confirmed ends as with "first"."""
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    cfg = replace(SIDConfig(), term_from="patience", term_patience=3)
+    s = _Script(field_norms=[0.01], p_ids=[], terms=[])
+
+    def looping(c, width, stage, progress, s=s):
+        chunk = s.policy(c, width, stage, progress)
+        chunk[0, 10], chunk[1:, 10] = 0.4, 0.8
+        return chunk
+
+    ctrl = SIDController(cfg, False, ["a"], s.canon, s.field, looping, s.p_id)
+    outs = [ctrl.act(_obs(ee)) for _ in range(6)]
+    assert [o["terminate"] for o in outs][:3] == [False, False, True]  # queries 1, 2, 3: the 3rd ends
+    assert [k for k, _ in s.log].count("policy") == 3
+    for confirmed in (True, False):  # an end planned at step 2, then "first"'s decision on the next query
+        s = _Script(field_norms=[0.01], p_ids=[], terms=[True])
+        ctrl = SIDController(cfg, False, ["a"], s.canon, s.field, s.policy, s.p_id)
+        ctrl.act(_obs(ee))
+        s.ended = confirmed
+        outs = [ctrl.act(_obs(ee)) for _ in range(3)]
+        assert [o["terminate"] for o in outs][:2] == [False, confirmed], confirmed
+
+
 def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
     """The policy gets zeros until it closes the gripper after an open command of its own in this
     stage, then T_close⁻¹·T_now of the measured EE poses; the next stage starts at zero again (a
