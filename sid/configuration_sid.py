@@ -102,7 +102,9 @@ class SIDConfig:
     # "ensemble", 1/10 with "first". Not the default: on the five other tasks (session 9, dcb9019, 70
     # paired episodes) it ended final stages 1–24 steps early, before success held: 36/70 vs 39/70.
     # "patience" = "first", but after term_patience queries in a row that each planned the end at
-    # their step 1 and not at step 0, the last one terminates: only that loop changes.
+    # their step 1 and not at step 0, the last one terminates: only that loop changes. Session 9,
+    # same checkpoints: multi_pnp_box 7/10 vs 4/10, but hang_tape 1/10 vs 2/10 (there the loop came
+    # at the hang's true end and resolved itself 5 steps later): not the default either.
     term_from: str = "first"
     term_patience: int = 3  # 3 one-step queries = 0.15 s at 20 Hz; the multi_pnp_box loop ran 10+
     # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
