@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+TERM_FROM = ("first", "chunk", "ensemble", "patience")  # SIDConfig.term_from, each explained there
+
 
 @dataclass(frozen=True)
 class SIDConfig:
@@ -119,6 +121,10 @@ class SIDConfig:
 
     # ---------------------------------------------------------------- perception (DESIGN.md §7)
     perception: str = "noisy-oracle"
+
+    def __post_init__(self) -> None:
+        if self.term_from not in TERM_FROM:
+            raise ValueError(f"term_from {self.term_from!r}: expected one of {', '.join(TERM_FROM)}")
 
     def to_dict(self) -> dict:
         return asdict(self)

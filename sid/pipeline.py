@@ -110,7 +110,7 @@ class SIDController:
         self.slid = False  # the field converged at the current state and no policy step has run since
         self.return_steps = 0
         self.term_ahead: tuple | None = None  # ((step, stage), termination the last chunk predicted there)
-        self.term_loop: tuple = ((-1, -1), 0)  # ((step, stage) of the next query, one-step-from-the-end queries in a row)
+        self.term_loop: tuple = ((-1, -1), 0)  # "patience": ((step, stage) of the next query, such queries in a row)
         self.stats = Stats()
 
     # ------------------------------------------------------------------ helpers
@@ -222,16 +222,15 @@ class SIDController:
             # the chunk before this one ran to its end just now and predicted this step's termination too
             chunk[0, TERM_DIM] = 0.5 * (chunk[0, TERM_DIM] + self.term_ahead[1])
         queue = list(chunk[: self.cfg.n_exec])
-        if self.cfg.term_from in ("first", "ensemble", "patience"):  # see SIDConfig.term_from: a planned end cuts the chunk there
+        if self.cfg.term_from != "chunk":  # see SIDConfig.term_from: a planned end cuts the chunk there
             later = [k for k in range(1, len(queue)) if queue[k][TERM_DIM] > self.cfg.eps_term]
             queue = queue[: later[0]] if later else queue
-            # queries in a row that each planned the end at their step 1 and not at step 0
+        if self.cfg.term_from == "patience":  # queries in a row that each planned the end at step 1, not 0
             at, run = self.term_loop
             run = (run if at == (self.t, self.stage) else 0) + 1 if later[:1] == [1] else 0
             self.term_loop = ((self.t + 1, self.stage), run)
-            if self.cfg.term_from == "patience" and run >= self.cfg.term_patience:
-                queue[0] = queue[0].copy()
-                queue[0][TERM_DIM] = 1.0  # believe the end it keeps planning one step ahead
+            if run >= self.cfg.term_patience:
+                queue[0][TERM_DIM] = 1.0  # believe the end it keeps planning one step ahead (chunk is our copy)
         # the termination this chunk predicts for the step after its executed part (where the next query is)
         self.term_ahead = ((self.t + len(queue), self.stage), float(chunk[len(queue), TERM_DIM])) if len(queue) < len(chunk) else None
         self.queue = queue

@@ -268,6 +268,8 @@ def test_patient_termination_ends_the_loop_only():
         s.ended = confirmed
         outs = [ctrl.act(_obs(ee)) for _ in range(3)]
         assert [o["terminate"] for o in outs][:2] == [False, confirmed], confirmed
+    with pytest.raises(ValueError, match="term_from"):
+        SIDConfig(term_from="last")
 
 
 def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
