@@ -82,7 +82,10 @@ def main() -> int:
 
 
 def write_report(out_dir: Path) -> None:
-    rows = [json.loads(p.read_text()) for p in sorted(out_dir.glob("*.json")) if not p.name.startswith("keyframe")]
+    import tasks
+
+    # one <task>.json per task; other JSON files there (keyframes, pour_water_margin) are not rows
+    rows = [json.loads((out_dir / f"{t}.json").read_text()) for t in sorted(tasks.TASKS) if (out_dir / f"{t}.json").exists()]
     lines = ["# Demo pipeline per task", "",
              "| task | N | workers | record time | s/demo | attempts (failed) | size MB | ManiSkill replay of the 2-set | "
              "relative-EE execution (+ settle) | "
