@@ -75,6 +75,7 @@ class Stats:
     field_calls: int = 0
     field_capped: int = 0
     stages_terminated: int = 0
+    loop_holds: int = 0  # term_from="patience": decisions the one-step-from-the-end loop kept on the policy
     routes: dict = field(default_factory=lambda: {"policy": 0, "field": 0, "recovery": 0})
     # ‖f‖ (σ units) where each field call handed over to the policy, and the stage it was in: how
     # far from the demos' approach states the policy started (ε_field bounds it unless capped)
@@ -198,6 +199,13 @@ class SIDController:
                 self.stats.field_calls += int(self.mode == "field")
                 if self.mode == "field":
                     return None
+            return self._query(c, width, ee)
+        if cfg.term_from == "patience" and self.term_loop[1] > 0 and self.term_loop[0] == (self.t, self.stage):
+            # the last query planned this stage's end for this very step: the policy keeps the stage
+            # while the loop lasts (the field would slide back from the end; see SIDConfig.term_from)
+            self.stats.loop_holds += 1
+            self.stats.routes["policy"] += 1
+            self.mode = "policy"
             return self._query(c, width, ee)
         p_id = self.id_fn(c, width, self.stage, self._progress(ee))
         r = route(p_id, c.x is not None, c.score, c.grasped, cfg, self.stage_recoveries, self.slid)

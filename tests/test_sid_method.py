@@ -272,6 +272,32 @@ def test_patient_termination_ends_the_loop_only():
         SIDConfig(term_from="last")
 
 
+def test_patient_termination_keeps_the_policy_on_while_the_loop_lasts():
+    """Closed loop, term_from="patience": while each query plans the end one step ahead, p_ID is not
+    consulted and the field does not run (it would slide back from the stage's end); "first" hands
+    the same falling p_ID to the field."""
+    ee = _pose(p=(0.3, 0.0, 0.4))
+
+    def run(term_from):
+        s = _Script(field_norms=[0.01] * 10, p_ids=[0.9] + [0.1] * 20, terms=[])
+
+        def looping(c, width, stage, progress, s=s):
+            chunk = s.policy(c, width, stage, progress)
+            chunk[0, 10], chunk[1:, 10] = 0.4, 0.8
+            return chunk
+
+        cfg = replace(SIDConfig(), term_from=term_from, term_patience=4)
+        ctrl = SIDController(cfg, True, ["a"], s.canon, s.field, looping, s.p_id)
+        outs = [ctrl.act(_obs(ee)) for _ in range(6)]
+        return [k for k, _ in s.log], [o["terminate"] for o in outs], ctrl.stats
+
+    kinds, ends, stats = run("patience")
+    assert kinds == ["policy"] * 4 and ends[:4] == [False, False, False, True]
+    assert stats.loop_holds == 3 and stats.field_calls == 0
+    kinds, ends, stats = run("first")
+    assert "field" in kinds and not any(ends) and stats.loop_holds == 0
+
+
 def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
     """The policy gets zeros until it closes the gripper after an open command of its own in this
     stage, then T_close⁻¹·T_now of the measured EE poses; the next stage starts at zero again (a
