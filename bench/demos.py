@@ -165,6 +165,15 @@ def _stage_ends(stage: np.ndarray, kind: np.ndarray) -> np.ndarray:
     return term
 
 
+# A demo ends once the task's success has held for this many steps in a row (0.25 s at 20 Hz), not
+# at its first successful step: success thresholds on a settling quantity (hang_cup's mug "still",
+# ≤ 1.5 cm/s, is first met at a swing's turning point; pour_water's water fraction at the 0.6
+# threshold) made the first success marginal, so ManiSkill's replay tool, which checks success at
+# the last step, replayed hang_cup's 2-set 1/2 and the relative-EE execution succeeded within the
+# recorded length on 8/20 (19/20 within 10 more steps; 94b534b, scripts/demo_report.py).
+SUCCESS_HOLD_STEPS = 5
+
+
 def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tuple[bool, dict]:
     """Run the expert from the env's current (just reset) state, capturing every step."""
     from tasks.geometry import action_to_ee_pose, inv
@@ -172,20 +181,19 @@ def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tup
     steps: list[dict] = []
     labels = []
     actions = []
-    success = False
+    held = 0  # consecutive successful steps at the end
     for _ in range(max_steps):
         lab = expert.label()
         snap = capture_step(env, rng)
-        a = expert.act()
+        a = expert.act()  # past its last phase the expert holds that phase's target
         steps.append(snap)
         labels.append(lab)
         actions.append(np.asarray(a, np.float32))
         _, _, _, _, info = env.step(a)
-        if bool(info["success"][0]):
-            success = True
+        held = held + 1 if bool(info["success"][0]) else 0
+        if held >= SUCCESS_HOLD_STEPS or (expert.done and not held):
             break
-        if expert.done:
-            break
+    success = held >= SUCCESS_HOLD_STEPS
     T = len(steps)
     data = {k: np.stack([s[k] for s in steps]) for k in steps[0] if k != "T_ee_c"}
     data["T_ee_c"] = steps[0]["T_ee_c"]
@@ -545,10 +553,9 @@ def execute_relative(demo: DemoSet, index: int, settle: int = SETTLE_STEPS) -> d
     (each target = the measured TCP pose · rel_action[t], as an egocentric policy acts) and compare
     the EE path with the recorded one. Returns the max position / rotation errors, ``success``
     within the recorded length, and ``success_settled``: also within ``settle`` more steps holding
-    the last target. A demo ends at its first successful step, so a task whose success is a
-    threshold on a chaotic quantity (pour_water: the fraction of water in the cup) ends right at
-    the threshold, and a replay one sphere short at that step fails the strict check although the
-    water still in flight lands a moment later."""
+    the last target (demos recorded before ``SUCCESS_HOLD_STEPS`` ended at their first successful
+    step, right at a threshold on a settling quantity: pour_water's water fraction, hang_cup's mug
+    speed; the settled count is what such a replay achieves a moment later)."""
     from tasks.geometry import ee_pose_action, inv, rotation_angle
 
     with demo_env(demo, index) as (env, name, states):

@@ -13,9 +13,10 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
+from bench import demos
 from bench.dataset import DemoWindows
-from bench.demos import DemoError, check_demo_file, demo_env, execute_relative, record_demo_set
-from tasks.geometry import inv, pose_to_matrix
+from bench.demos import SUCCESS_HOLD_STEPS, DemoError, check_demo_file, demo_env, execute_relative, record_demo_set
+from tasks.geometry import ee_pose_action, inv, pose_to_matrix
 
 
 @pytest.fixture(scope="module")
@@ -76,6 +77,50 @@ def test_maniskill_replay_tool_replays_the_demo(pnp_demo):
                        env={**os.environ})
     assert r.returncode == 0, r.stderr[-2000:]
     assert "1/1=100.00%" in r.stdout + r.stderr
+
+
+def test_a_demo_ends_once_success_has_held(pnp_demo):
+    """The recorded demo's last SUCCESS_HOLD_STEPS steps are successful and no earlier run was that long."""
+    with h5py.File(pnp_demo.h5, "r") as f:
+        ok = f["traj_0/success"][:]
+    assert ok[-SUCCESS_HOLD_STEPS:].all()
+    runs = np.convolve(ok.astype(int), np.ones(SUCCESS_HOLD_STEPS, int), "valid")
+    assert (runs == SUCCESS_HOLD_STEPS).sum() == 1
+
+
+class _Env:
+    """Success per step from a script (the recorder only steps it)."""
+
+    def __init__(self, successes):
+        self.successes = list(successes)
+
+    def step(self, a):
+        return None, 0.0, False, False, {"success": np.array([self.successes.pop(0)])}
+
+
+class _Expert:
+    def __init__(self, done_after):
+        self.n, self.done_after, self.done = 0, done_after, False
+
+    def label(self):
+        return {"stage": 0, "kind": "interact"}
+
+    def act(self):
+        self.n += 1
+        self.done = self.n >= self.done_after
+        return ee_pose_action(np.eye(4), 1.0)
+
+
+@pytest.mark.parametrize("successes, done_after, steps, ok", [
+    ([0, 1, 1, 0] + [1] * 5 + [1] * 10, 99, 9, True),  # a 2-step success is not held: ends at the 5th in a row
+    ([0, 1, 1, 1] + [1] * 10, 2, 1 + SUCCESS_HOLD_STEPS, True),  # the expert's last phase is held until then
+    ([0, 0, 1, 1, 0] + [0] * 10, 4, 5, False),  # success lost with the expert done: a failed attempt
+    ([0] * 30, 99, 20, False),  # never: the time limit
+])
+def test_recording_stops_when_success_has_held(monkeypatch, successes, done_after, steps, ok):
+    monkeypatch.setattr(demos, "capture_step", lambda env, rng: {"ee_pose": np.eye(4), "T_ee_c": np.eye(4)})
+    got, data = demos.record_episode(_Env(map(bool, successes)), _Expert(done_after), np.random.default_rng(0), 20)
+    assert (got, len(data["stage"])) == (ok, steps)
 
 
 def test_relative_ee_actions_through_the_controller_reproduce_the_path(pnp_demo):
