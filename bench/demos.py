@@ -174,6 +174,12 @@ def _stage_ends(stage: np.ndarray, kind: np.ndarray) -> np.ndarray:
 SUCCESS_HOLD_STEPS = 5
 
 
+def demo_over(held: int, expert_done: bool) -> bool:
+    """The recording's stopping rule, given the successful steps in a row so far: success has held
+    long enough, or the expert has finished its phases without a success in progress (a failure)."""
+    return held >= SUCCESS_HOLD_STEPS or (expert_done and not held)
+
+
 def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tuple[bool, dict]:
     """Run the expert from the env's current (just reset) state, capturing every step."""
     from tasks.geometry import action_to_ee_pose, inv
@@ -191,7 +197,7 @@ def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tup
         actions.append(np.asarray(a, np.float32))
         _, _, _, _, info = env.step(a)
         held = held + 1 if bool(info["success"][0]) else 0
-        if held >= SUCCESS_HOLD_STEPS or (expert.done and not held):
+        if demo_over(held, expert.done):
             break
     success = held >= SUCCESS_HOLD_STEPS
     T = len(steps)
