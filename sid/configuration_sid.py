@@ -103,13 +103,17 @@ class SIDConfig:
     # policy alternated for 1200 steps). sid-closed there, ood, one checkpoint, 10 trials: 7/10 with
     # "ensemble", 1/10 with "first". Not the default: on the five other tasks (session 9, dcb9019, 70
     # paired episodes) it ended final stages 1–24 steps early, before success held: 36/70 vs 39/70.
-    # "patience" = "first", but after term_patience queries in a row that each planned the end at
-    # their step 1 and not at step 0, the last one terminates, and while that loop lasts the policy
-    # keeps the stage (no p_ID check: the loop drifts the EE, p_ID falls and the field slid back
-    # from the stage's end, which is how multi_pnp_box's loop ran for 1200 steps). Session 9, same
-    # checkpoints, patience 3 without the hold: multi_pnp_box 7/10 vs 4/10, but hang_tape 1/10 vs
-    # 2/10: there the loop came at the hang's true end and resolved itself 5 queries later; hence 8.
-    term_from: str = "first"
+    # "patience" (the default) = "first", but after term_patience queries in a row that each planned
+    # the end at their step 1 and not at step 0, the last one terminates, and while that loop lasts
+    # the closed loop's policy keeps the stage (no p_ID check: the loop drifts the EE, p_ID falls and
+    # the field slid back from the stage's end, which is how multi_pnp_box's loop ran for 1200 steps).
+    # Session 9, patience 3 without the hold: multi_pnp_box 7/10 vs 4/10, but hang_tape 1/10 vs 2/10
+    # (there the loop came at the hang's true end and resolved itself 5 queries later); hence 8.
+    # Session 10, patience 8 with the hold, sid-closed on session 9's checkpoints (dcb9019), base seed
+    # 0, 10 trials on each of the 8 cells: 46/80 vs 43/80 with "first" (multi_pnp_box 7/10 vs 4/10,
+    # 3 won, 0 lost; 72 of the 80 episodes identical). sid-open keeps "first" (SIDOpen: its loop has
+    # no field to slide back to; patience not measured there).
+    term_from: str = "patience"
     term_patience: int = 8  # queries in a row (one step each, 0.4 s at 20 Hz); hang_tape's true-end loop ran 5
     # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
     # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on

@@ -216,6 +216,7 @@ class SIDOpen(_SID):
     name = "sid-open"
     description = "SID open-loop (Alg. 1): motion field until converged, then the egocentric policy"
     closed = False
+    overrides = {"term_from": "first"}  # SIDConfig.term_from: the closed loop's rule, not measured open-loop
 
 
 class SIDClosed(_SID):
