@@ -1,0 +1,6 @@
+from sid.method import SIDClosed
+
+
+class SIDClosedHold(SIDClosed):
+    name = "sid-closed-hold"
+    overrides = {**SIDClosed.overrides, "term_from": "patience"}
