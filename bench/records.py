@@ -52,9 +52,11 @@ def read_records(path: str | Path) -> ReadResult:
 
 
 def read_all(results_dir: str | Path) -> ReadResult:
-    """Every record under ``results_dir`` (all runs), with the problems found."""
+    """Every record of ``results_dir``'s runs (``runs/<cell>/episodes.jsonl``, as the evaluator
+    writes them), with the problems found. Not recursive: a results dir nested inside (an
+    experiment's ``--results results/exp``) keeps its records out of this one's tables."""
     out = ReadResult()
-    for p in sorted(Path(results_dir).rglob(RECORDS_NAME)):
+    for p in sorted(Path(results_dir).glob(f"runs/*/{RECORDS_NAME}")):
         r = read_records(p)
         out.records += r.records
         out.problems += r.problems
