@@ -40,6 +40,8 @@ def main() -> int:
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--relative", type=int, default=20)
     ap.add_argument("--workers", type=int, default=1, help="recording processes (the same set as 1)")
+    ap.add_argument("--rest-steps", type=int, default=40,
+                    help="steps holding the last target for demos not settled within SETTLE_STEPS (40 = 2 s)")
     args = ap.parse_args()
     if any(line[:2] != "??" for line in git("status", "--porcelain", "--", "tasks", "bench").splitlines()):
         print("error: tasks/ or bench/ have uncommitted changes; commit first so results name their code", file=sys.stderr)
@@ -60,6 +62,11 @@ def main() -> int:
                             "--use-first-env-state"], capture_output=True, text=True, cwd=sets[2].path)
         m = re.search(r"Replayed (\d+) episodes, (\d+)/(\d+)", r.stdout + r.stderr)
         rel = [execute_relative(big, i) for i in range(min(args.relative, args.n))]
+        # the ones not settled within SETTLE_STEPS: do they come to rest later (a settling quantity,
+        # e.g. the hung mug's PhysX resting jitter), or never (the path itself is off)?
+        late = [x["index"] for x in rel if not x["success_settled"]]
+        at_rest = sum(x["success_settled"] for x in rel) + sum(
+            execute_relative(big, i, settle=args.rest_steps)["success_settled"] for i in late)
         res = {
             "task": task, "git_rev": rev, "n": args.n, "demo_set": big.id, "record_s": record_s,
             "workers": args.workers,
@@ -70,10 +77,12 @@ def main() -> int:
                                    "returncode": r.returncode},
             "relative_ee": {"success": sum(x["success"] for x in rel), "of": len(rel),
                             "success_settled": sum(x["success_settled"] for x in rel), "settle_steps": SETTLE_STEPS,
+                            "not_settled": late, "success_at_rest": at_rest, "rest_steps": args.rest_steps,
                             "max_pos_err_mm": round(1000 * max(x["max_pos_err_m"] for x in rel), 3),
                             "max_rot_err_deg": round(max(x["max_rot_err_deg"] for x in rel), 3)},
             "wall_s": round(time.time() - t0, 1),
-            "command": f"python scripts/demo_report.py --task {task} --n {args.n} --relative {args.relative} --workers {args.workers}",
+            "command": f"python scripts/demo_report.py --task {task} --n {args.n} --relative {args.relative} --workers {args.workers} "
+                       f"--rest-steps {args.rest_steps}",
         }
         write_json_atomic(path, res)
         print(json.dumps(res), flush=True)
@@ -94,13 +103,16 @@ def write_report(out_dir: Path) -> None:
         rp, re_ = d["maniskill_replay_2"], d["relative_ee"]
         rec = "-" if d["record_s"] is None else f"{d['record_s'] / 60:.1f} min"
         settled = f" ({re_['success_settled']})" if "success_settled" in re_ else ""
+        if "success_at_rest" in re_:
+            settled = f" ({re_['success_settled']}; {re_['success_at_rest']} within {re_['rest_steps']})"
         lines.append(f"| {d['task']} | {d['n']} | {d.get('workers', 1)} | {rec} | {d['record_s_per_demo']} | "
                      f"{d['attempts']} ({d['failed_and_retried']}) | "
                      f"{d['size_mb']} | {rp['ok']}/{rp['of']} | {re_['success']}/{re_['of']}{settled} | "
                      f"{re_['max_pos_err_mm']} mm / {re_['max_rot_err_deg']}° | {d['git_rev']} |")
     lines += ["", "Each row: the `command` in results/demos/<task>.json, at the revision shown (2 CPU cores). "
               "Relative-EE execution: successes within the demo's length (in brackets: also within "
-              "`bench.demos.SETTLE_STEPS` more steps holding the last target, where measured)."]
+              "`bench.demos.SETTLE_STEPS` more steps holding the last target, where measured; after the semicolon: "
+              "also within `--rest-steps` steps)."]
     (out_dir / "report.md").write_text("\n".join(lines) + "\n")
 
 
