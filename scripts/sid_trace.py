@@ -17,6 +17,7 @@ prints reaches the method.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -39,6 +40,7 @@ def main() -> int:
     from bench.seeding import episode_seed
     from sid.data import GRIPPER_DIM, TERM_DIM
     from sid.se3 import nearest
+    from tasks.geometry import inv, rotation_angle
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--task", required=True)
@@ -80,6 +82,7 @@ def main() -> int:
         return last["p_id"]
 
     ctrl.policy_fn, ctrl.id_fn = traced_chunk, traced_id
+    demo_hold, X_stage = demo_reference_poses(job.demo_set, args.task, list(u.object_keys), list(meta["stage_keys"]))
     print(f"{args.method} {args.task} {args.setting}@{stream} index {args.index} seed {seed} (base {args.seed})")
     arts = {k: a for k, a in u.scene.articulations.items() if a is not u.agent.robot}
     prev = None
@@ -102,6 +105,14 @@ def main() -> int:
                 x = np.asarray(obs["object_poses"]["objects"][meta["stage_keys"][s]])
                 j, d = nearest(x, np.asarray(meta["X_demo"][s]), cfg.sigma_p, cfg.sigma_r, meta["symmetries"][s])
                 line += f" GT d(x, X_demo) {d:.2f}σ (state {j})"
+                j, d = nearest(x, X_stage[s], cfg.sigma_p, cfg.sigma_r, meta["symmetries"][s])
+                line += f" d(x, stage) {d:.2f}σ ({X_stage[s + len(X_stage) // 2][j]} to its end)"
+                held = [k for k in u.object_keys if u.is_grasped(k)]
+                if held and held[0] in demo_hold:  # the grasp against the demos' (what the policy saw in hand)
+                    T = inv(u.tcp_pose()) @ u.object_pose(held[0])
+                    line += f" in-hand {held[0]} vs demos " + " ".join(
+                        f"{1000 * np.linalg.norm(T[:3, 3] - D[:3, 3]):.0f}mm/{np.degrees(rotation_angle(D[:3, :3].T @ T[:3, :3])):.0f}°"
+                        for D in demo_hold[held[0]])
             print(line, flush=True)
         prev = state
         if out["terminate"] or bool(info["success"][0]):
@@ -109,6 +120,36 @@ def main() -> int:
     print(f"end at step {t}: success {bool(info['success'][0])}")
     print(ctrl.stats.to_dict())
     return 0
+
+
+def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict]:
+    """From the demos the method trained on: per grasped key, each demo's in-hand pose T^ee_obj (T^ee_c ·
+    T^c_obj) at the middle of its held frames; per stage s, T^c_obj of its target over the whole stage
+    (approach and execution: the policy's segment), all demos stacked, and under key s + n_stages each
+    pose's step counted from its stage's last step."""
+    import h5py
+
+    from bench.demos import demo_root
+
+    hold: dict[str, list[np.ndarray]] = {}
+    stage: dict[int, list] = {}
+    n = len(stage_keys)
+    with h5py.File(demo_root() / task / demo_set / "trajectory.h5", "r") as f:
+        for name in sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1])):
+            g = f[name]["sid_bench"]
+            labels = json.loads(g["wrist"].attrs["labels"])
+            held, T_ee_c, oic = g["wrist/grasped"][:], g["T_ee_c"][:].astype(np.float64), g["obj_in_cam"][:].astype(np.float64)
+            for h in sorted(set(held.tolist()) - {-1}):
+                key = labels[h]
+                t = np.flatnonzero(held == h)
+                t = t[len(t) // 2]
+                hold.setdefault(key, []).append(T_ee_c @ oic[t, keys.index(key)])  # T_ee_c: one per demo
+            ends = np.flatnonzero(g["terminate"][:])
+            for s, key in enumerate(stage_keys):
+                a = 0 if s == 0 else int(ends[s - 1]) + 1
+                stage.setdefault(s, []).append(oic[a : ends[s] + 1, keys.index(key)])
+                stage.setdefault(s + n, []).append(np.arange(a, ends[s] + 1) - ends[s])
+    return hold, {k: np.concatenate(v) for k, v in stage.items()}
 
 
 if __name__ == "__main__":
