@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 TERM_FROM = ("first", "chunk", "ensemble", "patience")  # SIDConfig.term_from, each explained there
+GRIPPER_LEVELS = ("demos", "binary")
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,15 @@ class SIDConfig:
     # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on
     # hang_cup ood (seed 0, session 7): 0/10 vs 1/10 with 0; the drift it aimed at never crossed 0.
     gripper_band: float = 0.0
+    # Which commands a sampled gripper value snaps to: "demos" = the distinct commands of the demos
+    # the policy trained on (sid/data.py: gripper_levels), "binary" = open +1 / closed −1. The experts
+    # release with partial openings (hang_cup −0.2: ≈ 1 cm per finger, which frees the handle without
+    # sweeping a finger into the mug; hang_tape 0.2 and 0.4; open_drawer 0.12), so "binary" turned
+    # hang_cup's release (the policy samples ≈ −0.2 there, as the demos command) into "stay closed":
+    # traced in session 11 (scripts/sid_trace.py --task hang_cup --setting ood --index 3: the policy
+    # follows the demos' hang to 13 steps before the stage's end, 0.2–0.3 σ from them, and stalls
+    # with the fingers closed until the mug slips). The expert tasks with only ±1 are unchanged.
+    gripper_levels: str = "demos"
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
@@ -131,6 +141,8 @@ class SIDConfig:
     def __post_init__(self) -> None:
         if self.term_from not in TERM_FROM:
             raise ValueError(f"term_from {self.term_from!r}: expected one of {', '.join(TERM_FROM)}")
+        if self.gripper_levels not in GRIPPER_LEVELS:
+            raise ValueError(f"gripper_levels {self.gripper_levels!r}: expected one of {', '.join(GRIPPER_LEVELS)}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -139,7 +151,7 @@ class SIDConfig:
         """The part that defines training (SID-open and SID-closed share it, and one checkpoint)."""
         d = self.to_dict()
         for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from",
-                  "term_patience", "gripper_band",
+                  "term_patience", "gripper_band", "gripper_levels",
                   "eps_id", "eps_pose", "max_recoveries", "look_speed", "look_turn", "perception"):
             d.pop(k)
         return d

@@ -80,6 +80,16 @@ def close_steps(grip_cmd: np.ndarray, start: int, end: int) -> np.ndarray:
     return out
 
 
+def gripper_levels(h5_path) -> tuple[float, ...]:
+    """The distinct gripper commands of a demo set (sorted, rounded to 1e-3), with open +1 and closed
+    −1 always among them: what a sampled gripper value snaps to (sid/pipeline.py: gripper_command)."""
+    levels = {-1.0, 1.0}
+    with h5py.File(h5_path, "r") as f:
+        for name in (k for k in f if k.startswith("traj_")):
+            levels |= {round(float(v), 3) for v in np.unique(f[name]["sid_bench/gripper_cmd"][:])}
+    return tuple(sorted(levels))
+
+
 class SIDDataError(Exception):
     pass
 

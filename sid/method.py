@@ -23,7 +23,7 @@ import tasks
 from bench.contract import DemoRequest, EpisodeContext, Method, Profile, checkpoint_dir
 from bench.dataset import Normalizer
 from sid.configuration_sid import SIDConfig
-from sid.data import Augmenter, load_frames, policy_input
+from sid.data import Augmenter, gripper_levels, load_frames, policy_input
 from sid.modeling_sid import FieldNet, SIDPolicyNet
 from sid.perception import Canonicaliser
 from sid.pipeline import SIDController
@@ -129,8 +129,10 @@ def train_sid(demos, task: str, cfg: SIDConfig, profile: Profile, log=print) -> 
 class SIDPolicy:
     """One episode's SID: canonicalisation, the controller of the chosen pipeline, the nets."""
 
-    def __init__(self, model: SIDModel, cfg: SIDConfig, closed: bool, field_on: bool = True):
+    def __init__(self, model: SIDModel, cfg: SIDConfig, closed: bool, field_on: bool = True,
+                 grip_levels: tuple[float, ...] = (-1.0, 1.0)):
         self.model, self.cfg, self.closed, self.field_on = model, cfg, closed, field_on
+        self.grip_levels = grip_levels
         self.ctrl: SIDController | None = None
         self.canon: Canonicaliser | None = None
         self._cache: tuple | None = None
@@ -144,7 +146,7 @@ class SIDPolicy:
                                    models=models)
         field_fn = self.model.field_step if self.field_on else (lambda x, s: np.zeros(6))
         self.ctrl = SIDController(self.cfg, self.closed, self.model.meta["stage_keys"], self.canon, field_fn,
-                                  self._chunk, self._p_id)
+                                  self._chunk, self._p_id, self.grip_levels)
         self._cache = None
 
     def _cond(self, c, width: float, stage: int, progress: np.ndarray) -> torch.Tensor:
@@ -209,7 +211,8 @@ class _SID(Method):
         if not (path / "meta.json").exists():
             out = train_sid(demos, task, self.cfg, profile)
             _save(path, out["meta"], out["field"], out["policy"], out["curves"])
-        return SIDPolicy(load_model(path, self.cfg, demos.id), self.cfg, self.closed, self.field_on)
+        levels = gripper_levels(demos.h5) if self.cfg.gripper_levels == "demos" else (-1.0, 1.0)
+        return SIDPolicy(load_model(path, self.cfg, demos.id), self.cfg, self.closed, self.field_on, levels)
 
 
 class SIDOpen(_SID):

@@ -31,15 +31,15 @@ from tasks.geometry import ee_pose_action, rot6d_to_matrix, so3_exp, so3_log
 GRIPPER_OPEN = 1.0
 
 
-def gripper_command(sampled: float, current: float, band: float) -> float:
-    """The binary gripper command (open +1 / closed −1, as in the demos) from a sampled value: a value
-    between would half-close the fingers into a grasp the policy never saw. Within ``band`` of 0 the
-    current command holds (hysteresis); with band 0 it is a plain threshold at 0."""
-    if sampled > band:
-        return GRIPPER_OPEN
-    if sampled < -band or band <= 0:
-        return -GRIPPER_OPEN
-    return current
+def gripper_command(sampled: float, current: float, band: float, levels: tuple[float, ...] = (-1.0, GRIPPER_OPEN)) -> float:
+    """The gripper command from a sampled value: the nearest of ``levels`` (the commands the demos
+    used, sorted; open +1 / closed −1 at least), since a value between them would half-close the
+    fingers into a grasp the policy never saw. Hysteresis: a switch away from the current level
+    needs the sample more than ``band`` past the midpoint between the two; band 0 = plain nearest."""
+    new = min(levels, key=lambda v: abs(sampled - v))
+    if band > 0 and new != current and abs(sampled - 0.5 * (current + new)) <= band:
+        return current
+    return new
 
 
 def route(p_id: float, pose_ok: bool, score: float, grasped: bool, cfg, recoveries: int, slid: bool = False) -> str:
@@ -94,8 +94,8 @@ class SIDController:
     from the EE pose where this stage's policy last closed the gripper."""
 
     def __init__(self, cfg, closed: bool, stage_keys: list[str], canon: Callable, field_fn: Callable,
-                 policy_fn: Callable, id_fn: Callable):
-        self.cfg, self.closed, self.keys = cfg, closed, stage_keys
+                 policy_fn: Callable, id_fn: Callable, grip_levels: tuple[float, ...] = (-1.0, GRIPPER_OPEN)):
+        self.cfg, self.closed, self.keys, self.grip_levels = cfg, closed, stage_keys, tuple(grip_levels)
         self.canon, self.field_fn, self.policy_fn, self.id_fn = canon, field_fn, policy_fn, id_fn
         self.stage = 0
         self.mode = "start"  # start | field | policy | return | recovery | done
@@ -246,7 +246,7 @@ class SIDController:
 
     def _pop(self, ee: np.ndarray) -> dict:
         T, grip, term = self._decode(self.queue.pop(0))
-        new = gripper_command(grip, self.grip, self.cfg.gripper_band)
+        new = gripper_command(grip, self.grip, self.cfg.gripper_band, self.grip_levels)
         # a close, as sid.data.close_steps counts it: this stage's policy commanded open, now closed
         # (pnp_box pushes its flap with fingers closed from the first step: that is no grasp)
         if self.stage_popped and self.grip > 0 > new:

@@ -464,3 +464,39 @@ def test_gripper_command_threshold_and_hysteresis():
     # with a band, values inside it hold the current command either way; outside it they switch
     assert [gripper_command(v, -1.0, 0.5) for v in (0.4, -0.4, 0.6)] == [-1.0, -1.0, 1.0]
     assert [gripper_command(v, 1.0, 0.5) for v in (-0.4, 0.4, -0.6)] == [1.0, 1.0, -1.0]
+
+
+def test_gripper_command_snaps_to_the_demos_levels():
+    """A partial opening the demos used (hang_cup's release −0.2) is executed as such, not rounded
+    to "closed" by the binary threshold."""
+    from sid.pipeline import gripper_command
+
+    levels = (-1.0, -0.2, 1.0)
+    assert [gripper_command(v, -1.0, 0.0, levels) for v in (-0.9, -0.3, -0.1, 0.3, 0.5)] == [-1.0, -0.2, -0.2, -0.2, 1.0]
+    assert gripper_command(-0.2, -1.0, 0.0) == -1.0  # the binary levels: the same sample stays closed
+    # hysteresis between adjacent levels: around the midpoint (−0.6) the current level holds
+    assert [gripper_command(v, -1.0, 0.1, levels) for v in (-0.55, -0.45)] == [-1.0, -0.2]
+
+
+def test_gripper_levels_of_a_demo_file_and_the_controller_executes_them(tmp_path):
+    import h5py
+
+    from sid.data import gripper_levels
+
+    with h5py.File(tmp_path / "t.h5", "w") as f:
+        f["traj_0/sid_bench/gripper_cmd"] = np.array([1.0, 1.0, -1.0, -1.0, -0.2], np.float32)
+        f["traj_1/sid_bench/gripper_cmd"] = np.array([1.0, -1.0, 0.4], np.float32)
+    levels = gripper_levels(tmp_path / "t.h5")
+    assert levels == (-1.0, -0.2, 0.4, 1.0)
+
+    s = _Script(field_norms=[0.01], p_ids=[], terms=[])
+
+    def releasing(c, width, stage, progress):
+        chunk = s.policy(c, width, stage, progress)
+        chunk[:, 9] = -0.25  # the policy samples near the demos' partial release
+        return chunk
+
+    for lv, expect in ((levels, -0.2), ((-1.0, 1.0), -1.0)):
+        ctrl = SIDController(SIDConfig(), False, ["a"], s.canon, s.field, releasing, s.p_id, lv)
+        outs = [ctrl.act(_obs(_pose(p=(0.3, 0.0, 0.4)))) for _ in range(4)]
+        assert outs[-1]["action"][-1] == pytest.approx(expect)
