@@ -49,7 +49,12 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0, help="base seed")
     ap.add_argument("--method", default="sid-closed")
     ap.add_argument("--profile", default="paper")
+    ap.add_argument("--in-hand-spread", type=int, metavar="N", default=0,
+                    help="instead of a trace: how far each grasped object's in-hand pose in the N-demo set lies "
+                         "from demo 0's (the expert's own grasp variation), then exit")
     args = ap.parse_args()
+    if args.in_hand_spread:
+        return in_hand_spread(args.task, args.in_hand_spread)
 
     method = load_method(args.method)
     if not hasattr(method, "closed"):
@@ -124,7 +129,7 @@ def main() -> int:
 
 def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict]:
     """From the demos the method trained on: per grasped key, each demo's in-hand pose T^ee_obj (T^ee_c ·
-    T^c_obj) at the middle of its held frames; per stage s, T^c_obj of its target over the whole stage
+    T^c_obj) 10 steps into its held frames (settled, before any release); per stage s, T^c_obj of its target over the whole stage
     (approach and execution: the policy's segment), all demos stacked, and under key s + n_stages each
     pose's step counted from its stage's last step."""
     import h5py
@@ -142,7 +147,7 @@ def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: 
             for h in sorted(set(held.tolist()) - {-1}):
                 key = labels[h]
                 t = np.flatnonzero(held == h)
-                t = t[len(t) // 2]
+                t = t[min(10, len(t) // 4)]  # settled in the fingers, before any release
                 hold.setdefault(key, []).append(T_ee_c @ oic[t, keys.index(key)])  # T_ee_c: one per demo
             ends = np.flatnonzero(g["terminate"][:])
             for s, key in enumerate(stage_keys):
@@ -150,6 +155,31 @@ def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: 
                 stage.setdefault(s, []).append(oic[a : ends[s] + 1, keys.index(key)])
                 stage.setdefault(s + n, []).append(np.arange(a, ends[s] + 1) - ends[s])
     return hold, {k: np.concatenate(v) for k, v in stage.items()}
+
+
+def in_hand_spread(task: str, n: int) -> int:
+    import gymnasium as gym
+
+    import tasks
+    from bench.contract import DemoRequest
+    from bench.demos import find_demo_set
+    from tasks.geometry import rotation_angle
+
+    demos = find_demo_set(task, DemoRequest(n=n))
+    if demos is None:
+        print(f"error: no {n}-demo set of {task} in the cache (bench demos --task {task} --n {n})", file=sys.stderr)
+        return 2
+    env = gym.make(tasks.get_task(task).env_id)
+    keys = list(env.unwrapped.object_keys)
+    env.close()
+    hold, _ = demo_reference_poses(demos.id, task, keys, [])
+    for key, Ts in hold.items():
+        dp = [1000 * np.linalg.norm(T[:3, 3] - Ts[0][:3, 3]) for T in Ts]
+        dr = [np.degrees(rotation_angle(Ts[0][:3, :3].T @ T[:3, :3])) for T in Ts]
+        print(f"{task} {key}: {len(Ts)} demos, in-hand pose vs demo 0: position median {np.median(dp):.1f} / "
+              f"p90 {np.percentile(dp, 90):.1f} / max {max(dp):.1f} mm, rotation median {np.median(dr):.1f} / "
+              f"p90 {np.percentile(dr, 90):.1f} / max {max(dr):.1f}°")
+    return 0
 
 
 if __name__ == "__main__":
