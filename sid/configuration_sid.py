@@ -116,9 +116,10 @@ class SIDConfig:
     # no field to slide back to; patience not measured there).
     term_from: str = "patience"
     term_patience: int = 8  # queries in a row (one step each, 0.4 s at 20 Hz); hang_tape's true-end loop ran 5
-    # The sampled gripper value becomes open (> band) or closed (< −band); in between the current
-    # command holds. 0 = a plain threshold at 0 (sid/pipeline.py: gripper_command). Tried 0.5 on
-    # hang_cup ood (seed 0, session 7): 0/10 vs 1/10 with 0; the drift it aimed at never crossed 0.
+    # Hysteresis of the gripper command: a switch to another level needs the sampled value more than
+    # band past the midpoint between the two levels; 0 = plainly the nearest level (sid/pipeline.py:
+    # gripper_command). Tried 0.5 with the binary levels on hang_cup ood (seed 0, session 7): 0/10 vs
+    # 1/10 with 0; the drift it aimed at was the partial release below (it never crossed 0).
     gripper_band: float = 0.0
     # Which commands a sampled gripper value snaps to: "demos" = the distinct commands of the demos
     # the policy trained on (sid/data.py: gripper_levels), "binary" = open +1 / closed −1. The experts
@@ -128,6 +129,8 @@ class SIDConfig:
     # traced in session 11 (scripts/sid_trace.py --task hang_cup --setting ood --index 3: the policy
     # follows the demos' hang to 13 steps before the stage's end, 0.2–0.3 σ from them, and stalls
     # with the fingers closed until the mug slips). The expert tasks with only ±1 are unchanged.
+    # Same checkpoints (5347029), base seed 0, 10 trials, closed / open: hang_cup ood 4/10 / 5/10 vs
+    # 3/10 / 1/10 binary, hang_tape ood 8/10 / 5/10 vs 1/10 / 0/10, open_drawer id and ood unchanged.
     gripper_levels: str = "demos"
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
