@@ -279,7 +279,7 @@ def cmd_train(args) -> int:
 
 def cmd_tables(args) -> int:
     from bench.evaluator import git_revision, results_dir
-    from bench.tables import write_tables
+    from bench.tables import tables_dir, write_tables
 
     results = results_dir(args.results)
     if not (results / "runs").is_dir():
@@ -288,7 +288,8 @@ def cmd_tables(args) -> int:
     for p in out["problems"]:
         print(f"bench: warning: {p}", file=sys.stderr)
     print(f"{out['records']} records, {out['cells']} cells at base seed {args.seed} (records at seeds {out['seeds']}); "
-          f"wrote {len(out['written'])} files under {results}/tables and {results}/figures")
+          f"wrote {len(out['written'])} files under {tables_dir(results, args.seed)} and "
+          f"{tables_dir(results, args.seed, 'figures')}")
     return 0
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 from bench.atomic import atomic_path, write_text_atomic
 from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
 from bench.records import read_all
+from bench.seeding import REPORT_BASE_SEED
 from bench.stats import mcnemar_exact, wilson
 
 ALPHA = 0.05
@@ -325,6 +326,13 @@ def figure(table: PaperTable, cells: dict[tuple, Cell], path: Path) -> None:
     plt.close(fig)
 
 
+def tables_dir(results: Path, base_seed: int, kind: str = "tables") -> Path:
+    """Where the tables (or figures) of a base seed go: the published seed's in ``results/tables``,
+    any other seed's (the tuning seed 0) in ``results/tables/seed<S>``, so they are never mistaken."""
+    root = Path(results) / kind
+    return root if base_seed == REPORT_BASE_SEED else root / f"seed{base_seed}"
+
+
 def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "") -> dict:
     """Regenerate every table from ``results``' records; returns a summary of what was written."""
     read = read_all(results)
@@ -341,11 +349,11 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
     written = []
     for g in grids:
         for ext, text in (("md", g.markdown(pre)), ("tex", g.latex(pre)), ("csv", g.csv())):
-            p = results / "tables" / f"{g.key}.{ext}"
+            p = tables_dir(results, base_seed) / f"{g.key}.{ext}"
             write_text_atomic(p, text)
             written.append(p)
         if g.key in TABLES:
-            p = results / "figures" / f"{g.key}.png"
+            p = tables_dir(results, base_seed, "figures") / f"{g.key}.png"
             figure(TABLES[g.key], cells, p)
             written.append(p)
     return {"records": len(read.records), "cells": len(cells), "problems": read.problems, "written": written, "seeds": seeds}

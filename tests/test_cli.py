@@ -75,7 +75,7 @@ def test_readme_adding_a_baseline_example_runs_as_written(tmp_path, _results_in_
     recs = read_all(_results_in_tmp).records
     assert sorted(r["trial"] for r in recs if r["method"] == "hold-still") == [0, 1]
     assert all(r["failure_reason"] == "terminated" for r in recs)  # it holds still, then gives up: an honest 0
-    assert "hold-still" in (_results_in_tmp / "tables" / "cells.md").read_text()
+    assert "hold-still" in (_results_in_tmp / "tables" / "seed0" / "cells.md").read_text()  # the tuning seed's folder
 
 
 def test_list_methods_finds_the_registered_ones():

@@ -95,6 +95,13 @@ def test_tables_from_hand_made_records(tmp_path):
     assert "not merged" in (res / "tables" / "table1_static.md").read_text()
     act = next(r for r in t1 if r["method"] == "act" and r["task"] == "pnp_box" and r["setting"] == "ood")
     assert act["n"] == "0"
+    # the tuning seed's tables go to their own folder and leave the published ones as they are
+    before = (res / "tables" / "table1_static.csv").read_text()
+    write_tables(res, base_seed=0)
+    assert (res / "tables" / "table1_static.csv").read_text() == before
+    t1_0 = list(csv.DictReader(open(res / "tables" / "seed0" / "table1_static.csv")))
+    act0 = next(r for r in t1_0 if r["method"] == "act" and r["task"] == "pnp_box" and r["setting"] == "ood")
+    assert act0["n"] == "1" and (res / "figures" / "seed0" / "table1_static.png").exists()
 
     claims = list(csv.DictReader(open(res / "tables" / "claims.csv")))
     c = next(r for r in claims if r["claim"].startswith("SID-C > SID-O in dynamic") and r["task"] == "pnp_box")
