@@ -34,7 +34,7 @@ from baselines.dp3.configuration_dp3 import DP3Config
 from baselines.dp3.modeling_dp3 import EMA, DP3Model, fps, make_scheduler
 from bench.atomic import atomic_path, write_json_atomic
 from bench.contract import DemoRequest, EpisodeContext, Method, Profile, checkpoint_dir
-from bench.dataset import DemoWindows, Normalizer
+from bench.dataset import DemoWindows, Normalizer, trajectory_names
 from tasks.geometry import rot6d, rot6d_to_matrix
 
 CHECKPOINT = "model.pt"
@@ -102,7 +102,7 @@ def load_demos(demos, obs_keys: list[str], array_keys: list[str] = ()) -> tuple[
     arrays: dict[str, list[np.ndarray]] = {k: [] for k in array_keys}
     for s in ds.sets:
         with h5py.File(s.h5, "r") as f:
-            for name in sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1])):
+            for name in trajectory_names(f):
                 for k in array_keys:
                     arrays[k].append(f[name]["sid_bench"][k][:])
     return ds, {k: v for k, v in arrays.items()}

@@ -39,6 +39,11 @@ def actions_of(group: h5py.Group, form: str) -> np.ndarray:
     raise KeyError(f"unknown action form {form!r}; choose from {', '.join(ACTION_FORMS)}")
 
 
+def trajectory_names(f: h5py.File) -> list[str]:
+    """A demo file's trajectory groups in episode order (``traj_0``, ``traj_1``, … numerically)."""
+    return sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1]))
+
+
 class DemoWindows(Dataset):
     """Windows over every step t of every demo: ``obs[key]`` (n_obs, ...) = steps t−n_obs+1..t
     (the first step repeated before the start), ``action`` (horizon, d) = steps t..t+horizon−1
@@ -53,7 +58,7 @@ class DemoWindows(Dataset):
         self.episodes: list[dict[str, np.ndarray]] = []
         for ds in self.sets:
             with h5py.File(ds.h5, "r") as f:
-                for name in sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1])):
+                for name in trajectory_names(f):
                     g = f[name]
                     ep = {k: g["sid_bench"][k][:] for k in self.obs_keys}
                     ep["action"] = actions_of(g, action_form)

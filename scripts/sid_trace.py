@@ -129,18 +129,19 @@ def main() -> int:
 
 def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict]:
     """From the demos the method trained on: per grasped key, each demo's in-hand pose T^ee_obj (T^ee_c ·
-    T^c_obj) 10 steps into its held frames (settled, before any release); per stage s, T^c_obj of its target over the whole stage
-    (approach and execution: the policy's segment), all demos stacked, and under key s + n_stages each
-    pose's step counted from its stage's last step."""
+    T^c_obj) 10 steps into its held frames (settled, before any release); per stage s, T^c_obj of its
+    target over the whole stage (approach and execution: the policy's segment), all demos stacked, and
+    under key s + n_stages each pose's step counted from its stage's last step."""
     import h5py
 
+    from bench.dataset import trajectory_names
     from bench.demos import demo_root
 
     hold: dict[str, list[np.ndarray]] = {}
     stage: dict[int, list] = {}
     n = len(stage_keys)
     with h5py.File(demo_root() / task / demo_set / "trajectory.h5", "r") as f:
-        for name in sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1])):
+        for name in trajectory_names(f):
             g = f[name]["sid_bench"]
             labels = json.loads(g["wrist"].attrs["labels"])
             held, T_ee_c, oic = g["wrist/grasped"][:], g["T_ee_c"][:].astype(np.float64), g["obj_in_cam"][:].astype(np.float64)

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import h5py
 import numpy as np
 
+from bench.dataset import trajectory_names
 from bench.keyframes import detect
 from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee_perturbation, frustum_mask
 from tasks.geometry import inv, rot6d
@@ -85,7 +86,7 @@ def gripper_levels(h5_path) -> tuple[float, ...]:
     −1 always among them: what a sampled gripper value snaps to (sid/pipeline.py: gripper_command)."""
     levels = {-1.0, 1.0}
     with h5py.File(h5_path, "r") as f:
-        for name in (k for k in f if k.startswith("traj_")):
+        for name in trajectory_names(f):
             levels |= {round(float(v), 3) for v in np.unique(f[name]["sid_bench/gripper_cmd"][:])}
     return tuple(sorted(levels))
 
@@ -133,7 +134,7 @@ def load_frames(h5_path, stage_keys: list[str]) -> Frames:
     segments, actions, ees, grip_cmd, T_ee_c, obj_in_cam, first_counts = [], [], [], [], [], [], []
     labels: list[str] = []
     with h5py.File(h5_path, "r") as f:
-        names = sorted((k for k in f if k.startswith("traj_")), key=lambda k: int(k.split("_")[1]))
+        names = trajectory_names(f)
         if not names:
             raise SIDDataError(f"{h5_path}: no trajectories")
         for d, name in enumerate(names):
