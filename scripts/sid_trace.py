@@ -40,7 +40,7 @@ def main() -> int:
     from bench.seeding import episode_seed
     from sid.data import GRIPPER_DIM, TERM_DIM
     from sid.se3 import nearest
-    from tasks.geometry import inv, rotation_angle
+    from tasks.geometry import inv
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--task", required=True)
@@ -116,8 +116,7 @@ def main() -> int:
                 if held and held[0] in demo_hold:  # the grasp against the demos' (what the policy saw in hand)
                     T = inv(u.tcp_pose()) @ u.object_pose(held[0])
                     line += f" in-hand {held[0]} vs demos " + " ".join(
-                        f"{1000 * np.linalg.norm(T[:3, 3] - D[:3, 3]):.0f}mm/{np.degrees(rotation_angle(D[:3, :3].T @ T[:3, :3])):.0f}°"
-                        for D in demo_hold[held[0]])
+                        "{:.0f}mm/{:.0f}°".format(*pose_gap(D, T)) for D in demo_hold[held[0]])
             print(line, flush=True)
         prev = state
         if out["terminate"] or bool(info["success"][0]):
@@ -125,6 +124,13 @@ def main() -> int:
     print(f"end at step {t}: success {bool(info['success'][0])}")
     print(ctrl.stats.to_dict())
     return 0
+
+
+def pose_gap(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
+    """Position (mm) and rotation (degrees) between two poses."""
+    from tasks.geometry import rotation_angle
+
+    return 1000 * float(np.linalg.norm(B[:3, 3] - A[:3, 3])), float(np.degrees(rotation_angle(A[:3, :3].T @ B[:3, :3])))
 
 
 def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict]:
@@ -164,7 +170,6 @@ def in_hand_spread(task: str, n: int) -> int:
     import tasks
     from bench.contract import DemoRequest
     from bench.demos import find_demo_set
-    from tasks.geometry import rotation_angle
 
     demos = find_demo_set(task, DemoRequest(n=n))
     if demos is None:
@@ -175,8 +180,7 @@ def in_hand_spread(task: str, n: int) -> int:
     env.close()
     hold, _ = demo_reference_poses(demos.id, task, keys, [])
     for key, Ts in hold.items():
-        dp = [1000 * np.linalg.norm(T[:3, 3] - Ts[0][:3, 3]) for T in Ts]
-        dr = [np.degrees(rotation_angle(Ts[0][:3, :3].T @ T[:3, :3])) for T in Ts]
+        dp, dr = np.array([pose_gap(Ts[0], T) for T in Ts]).T
         print(f"{task} {key}: {len(Ts)} demos, in-hand pose vs demo 0: position median {np.median(dp):.1f} / "
               f"p90 {np.percentile(dp, 90):.1f} / max {max(dp):.1f} mm, rotation median {np.median(dr):.1f} / "
               f"p90 {np.percentile(dr, 90):.1f} / max {max(dr):.1f}°")

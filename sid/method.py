@@ -26,7 +26,7 @@ from sid.configuration_sid import SIDConfig
 from sid.data import Augmenter, gripper_levels, load_frames, policy_input
 from sid.modeling_sid import FieldNet, SIDPolicyNet
 from sid.perception import Canonicaliser
-from sid.pipeline import SIDController
+from sid.pipeline import BINARY_LEVELS, SIDController
 from sid.training import Omega, build_policy, demo_states, field_input, fit_omega, ood_start_views, train_field, train_policy
 
 CORRUPTED_SETTINGS = ("clutter", "dynamic")  # DESIGN.md §7: segmentation corruption ON there
@@ -130,7 +130,7 @@ class SIDPolicy:
     """One episode's SID: canonicalisation, the controller of the chosen pipeline, the nets."""
 
     def __init__(self, model: SIDModel, cfg: SIDConfig, closed: bool, field_on: bool = True,
-                 grip_levels: tuple[float, ...] = (-1.0, 1.0)):
+                 grip_levels: tuple[float, ...] = BINARY_LEVELS):
         self.model, self.cfg, self.closed, self.field_on = model, cfg, closed, field_on
         self.grip_levels = grip_levels
         self.ctrl: SIDController | None = None
@@ -211,7 +211,7 @@ class _SID(Method):
         if not (path / "meta.json").exists():
             out = train_sid(demos, task, self.cfg, profile)
             _save(path, out["meta"], out["field"], out["policy"], out["curves"])
-        levels = gripper_levels(demos.h5) if self.cfg.gripper_levels == "demos" else (-1.0, 1.0)
+        levels = gripper_levels(demos.h5) if self.cfg.gripper_levels == "demos" else BINARY_LEVELS
         return SIDPolicy(load_model(path, self.cfg, demos.id), self.cfg, self.closed, self.field_on, levels)
 
 

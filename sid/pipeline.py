@@ -29,9 +29,10 @@ from sid.se3 import apply_twist
 from tasks.geometry import ee_pose_action, rot6d_to_matrix, so3_exp, so3_log
 
 GRIPPER_OPEN = 1.0
+BINARY_LEVELS = (-GRIPPER_OPEN, GRIPPER_OPEN)  # SIDConfig.gripper_levels="binary"; the demos' levels include them
 
 
-def gripper_command(sampled: float, current: float, band: float, levels: tuple[float, ...] = (-1.0, GRIPPER_OPEN)) -> float:
+def gripper_command(sampled: float, current: float, band: float, levels: tuple[float, ...] = BINARY_LEVELS) -> float:
     """The gripper command from a sampled value: the nearest of ``levels`` (the commands the demos
     used, sorted; open +1 / closed −1 at least), since a value between them would half-close the
     fingers into a grasp the policy never saw. Hysteresis: a switch away from the current level
@@ -94,7 +95,7 @@ class SIDController:
     from the EE pose where this stage's policy last closed the gripper."""
 
     def __init__(self, cfg, closed: bool, stage_keys: list[str], canon: Callable, field_fn: Callable,
-                 policy_fn: Callable, id_fn: Callable, grip_levels: tuple[float, ...] = (-1.0, GRIPPER_OPEN)):
+                 policy_fn: Callable, id_fn: Callable, grip_levels: tuple[float, ...] = BINARY_LEVELS):
         self.cfg, self.closed, self.keys, self.grip_levels = cfg, closed, stage_keys, tuple(grip_levels)
         self.canon, self.field_fn, self.policy_fn, self.id_fn = canon, field_fn, policy_fn, id_fn
         self.stage = 0
