@@ -77,6 +77,10 @@ def test_shapes_and_the_padding_mask():
     tokens, pos = model.image_tokens(images)
     n = 4 * len(cfg.cameras)  # per camera 64² / stride 32 = 2 × 2 tokens
     assert len(cfg.cameras) == 2 and tokens.shape == (4, n, cfg.hidden_dim) and pos.shape == (n, cfg.hidden_dim)
+    # one ResNet for both cameras (the official DETRVAE); its one batched call equals a call per camera
+    assert len(model.backbones) == 1 and len(ACTModel(ACTConfig(**TINY, shared_backbone=False)).backbones) == 2
+    per_cam = [model.input_proj(model.backbones[0](images[:, i])).flatten(2).transpose(1, 2) for i in range(2)]
+    assert torch.allclose(tokens, torch.cat(per_cam, dim=1), atol=1e-5) and torch.equal(pos[:4], pos[4:])
     # padded targets change neither the CVAE posterior nor the L1 loss; a supervised one does both
     other = actions.clone()
     other[pad] += 100.0

@@ -68,6 +68,9 @@ class ACTConfig:
     # ---- backbone ----
     backbone: str = "resnet18"  # imitate_episodes.py main: backbone = 'resnet18' (ImageNet-pretrained there; from scratch here)
     backbone_width: int = 32  # CPU budget: ResNet-18 stem width 64 (channels 64-128-256-512) → 32 (32-64-128-256), 1/4 the FLOPs
+    # detr_vae.py DETRVAE.forward: every camera goes through self.backbones[0] ("# HARDCODED"), one
+    # ResNet for all cameras; until session 12 ours had one per camera (twice the backbone parameters)
+    shared_backbone: bool = True
     backbone_norm: str = "group"  # official FrozenBatchNorm2d on pretrained stats (backbone.py); GroupNorm from scratch (see docstring)
 
     # ---- transformer ----

@@ -179,7 +179,8 @@ class ACTModel(nn.Module):
         self.latent_proj = nn.Linear(d, 2 * cfg.latent_dim)
         self.register_buffer("vae_pos", sinusoid_table(K + 2, d)[None], persistent=False)
         # decoder: backbones, tokens, transformer
-        self.backbones = nn.ModuleList(ResNet18(cfg.backbone_width, cfg.backbone_norm) for _ in cfg.cameras)
+        n_backbones = 1 if cfg.shared_backbone else len(cfg.cameras)
+        self.backbones = nn.ModuleList(ResNet18(cfg.backbone_width, cfg.backbone_norm) for _ in range(n_backbones))
         self.input_proj = nn.Conv2d(self.backbones[0].num_channels, d, 1)
         self.state_proj = nn.Linear(cfg.state_dim, d)
         self.latent_out_proj = nn.Linear(cfg.latent_dim, d)
@@ -211,13 +212,14 @@ class ACTModel(nn.Module):
 
     def image_tokens(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, n_cam·h·w, d) tokens and their (n_cam·h·w, d) position embedding."""
-        toks, poss = [], []
-        for i, bb in enumerate(self.backbones):
-            f = self.input_proj(bb(images[:, i]))  # (B, d, h, w)
-            _, d, h, w = f.shape
-            toks.append(f.flatten(2).transpose(1, 2))
-            poss.append(sine_position_embedding_2d(h, w, d, self.cfg.pos_temperature).to(f))
-        return torch.cat(toks, dim=1), torch.cat(poss, dim=0)
+        B, n_cam = images.shape[:2]
+        if len(self.backbones) == 1:  # one call on all cameras' images (GroupNorm is per image: the same as one each)
+            f = self.input_proj(self.backbones[0](images.flatten(0, 1))).unflatten(0, (B, n_cam))
+        else:
+            f = torch.stack([self.input_proj(bb(images[:, i])) for i, bb in enumerate(self.backbones)], dim=1)
+        _, _, d, h, w = f.shape  # (B, n_cam, d, h, w)
+        pos = sine_position_embedding_2d(h, w, d, self.cfg.pos_temperature).to(f)
+        return f.flatten(3).transpose(2, 3).flatten(1, 2), pos.repeat(n_cam, 1)
 
     def forward(self, state: torch.Tensor, images: torch.Tensor, actions: torch.Tensor | None = None,
                 pad: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
