@@ -103,6 +103,8 @@ def main() -> int:
                 line += f" {name} q {np.round(art.get_qpos()[0].cpu().numpy(), 2).tolist()}"
             if "p_id" in last:
                 line += f" p_ID {last.pop('p_id'):.2f}"
+            if state != prev and ctrl.mode != "done":  # can the stage's target be seen from here?
+                line += " target " + target_view(obs, meta["stage_keys"][ctrl.stage])
             if "chunk" in last:
                 a = last.pop("chunk")[: cfg.n_exec]
                 line += f" term {np.round(a[:, TERM_DIM], 2).tolist()} grip {np.round(a[:, GRIPPER_DIM], 1).tolist()}"
@@ -124,6 +126,18 @@ def main() -> int:
     print(f"end at step {t}: success {bool(info['success'][0])}")
     print(ctrl.stats.to_dict())
     return 0
+
+
+def target_view(obs: dict, key: str) -> str:
+    """The wrist camera's view of ``key`` (ground truth): its segment's point count and whether its
+    origin projects inside the image, in front of the camera."""
+    wc, poses = obs["wrist_cloud"], obs["object_poses"]
+    n = int((wc["label"] == list(wc["labels"]).index(key)).sum())
+    p = np.asarray(poses["objects"][key])[:3, 3]
+    K = np.asarray(poses["K"])
+    u, v = (K @ p)[:2] / max(p[2], 1e-9)
+    inside = p[2] > 0 and 0 <= u < 2 * K[0, 2] and 0 <= v < 2 * K[1, 2]
+    return f"{n} pts, origin {'in' if inside else 'out of'} view at z {p[2]:.2f} m"
 
 
 def pose_gap(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
