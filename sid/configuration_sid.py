@@ -57,6 +57,16 @@ class SIDConfig:
     # (1.0, 3.0), negatives from the ID range's edge, was tried on hang_cup ood (seed 0, session 7):
     # 1/10, the same as (1.5, 3.0) on a retrain; not adopted.
     ood_outer: tuple[float, float] = (1.5, 3.0)
+    # In-hand augmentation (ours, not the paper's; sid/data.py): in a stage that starts with an object
+    # in the hand, each augmented trajectory also gets a constant in-hand offset Δ (‖Δp‖ ≤ trans,
+    # angle ≤ rot about the TCP): the held object keeps the demo's world path and the EE is moved by
+    # Δ, so the policy learns to aim the held object rather than replay the demo's EE path. Why: on
+    # hang_cup (base seed 0, session 11) SID's own grasp left the mug 2–22° off the demos' in-hand
+    # rotation (the expert's 100 demos: ≤ 6.8°), and the hang then released the handle beside the peg.
+    # 0, 0 = off (the keys are then left out of the checkpoint key, so checkpoints trained before
+    # they existed stay valid).
+    in_hand_max_trans: float = 0.0
+    in_hand_max_rot: float = 0.0
 
     # ---------------------------------------------------------------- policy (§III-D)
     n_target_points: int = 128  # per sample, of the stage's target segment   # CPU budget
@@ -157,4 +167,7 @@ class SIDConfig:
                   "term_patience", "gripper_band", "gripper_levels",
                   "eps_id", "eps_pose", "max_recoveries", "look_speed", "look_turn", "perception"):
             d.pop(k)
+        if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:
+            d.pop("in_hand_max_trans")
+            d.pop("in_hand_max_rot")
         return d

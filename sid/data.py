@@ -29,8 +29,16 @@ matters where the hand waits: the expert holds still while its fingers close on 
 policy held the handle until the timeout (base seed 0, id 3/10 for sid-open).
 Augmented frames use the perturbed poses at both ends: T_close·T_aug(close) and T_now·T_aug(t).
 
-Only the target's points move (reprojection, frustum-culled); the hand's stay. Culled points are
-masked out, and the encoder max-pools over valid points only, which equals resampling the
+In-hand augmentation (``SIDConfig.in_hand_max_trans`` / ``in_hand_max_rot``, ours; off by default):
+in a stage that starts with an object in the hand, augmented trajectory j also gets a constant
+in-hand offset Δ_j (drawn once per trajectory and stage, not decayed): the held object keeps the
+demo's world path and the EE is at T_ee·Δ_j, i.e. the object sits Δ_j⁻¹ away in the hand. Every
+frame of the stage is then seen from the EE perturbed by Δ_j·T_aug(t), so the target reprojects by
+Δ_j·T_aug(t), the held object's points by Δ_j alone (it moves with the hand under T_aug), and the
+chunk follows the demo's EE path offset by Δ_j, which carries the held object along the demo's path.
+
+Only the target's points move (reprojection, frustum-culled); the hand's stay (but for the in-hand
+offset above). Culled points are masked out, and the encoder max-pools over valid points only, which equals resampling the
 survivors to a fixed count (a max over a set ignores duplicates).
 """
 
@@ -182,6 +190,14 @@ def load_frames(h5_path, stage_keys: list[str]) -> Frames:
                   np.array(segi), segments, actions, ees, grip_cmd, T_ee_c, obj_in_cam, first_counts, labels, list(stage_keys))
 
 
+def held_at_start(frames: Frames) -> np.ndarray:
+    """(n_segments,) bool: the segment's first frame has an object in the hand."""
+    first = {}
+    for i, s in enumerate(frames.seg):
+        first.setdefault(int(s), i)
+    return np.array([frames.hand_ok[first[s], 1] for s in range(len(frames.segments))], bool)
+
+
 def encode_actions(rel: np.ndarray, grip: np.ndarray, term: np.ndarray) -> np.ndarray:
     """(…, 4, 4) relative motions + gripper + termination → (…, 11)."""
     return np.concatenate([rel[..., :3, 3], rot6d(rel[..., :3, :3]), grip[..., None], term[..., None]], axis=-1)
@@ -205,6 +221,13 @@ class Augmenter:
         per_demo = cfg.n_aug_trajectories // max(1, len({s.demo for s in frames.segments}))  # 0: no augmentation
         self.xi = _sample_scaled(n_seg * per_demo, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng).reshape(n_seg, per_demo, 6)
         self.xi = np.concatenate([np.zeros((n_seg, 1, 6)), self.xi], axis=1)
+        # the in-hand offset Δ of each (segment, trajectory): zero for the demo itself and for segments
+        # that start without a held object; drawn only when enabled (the draws above stay as they were)
+        self.delta = np.zeros_like(self.xi)
+        if cfg.in_hand_max_trans > 0 or cfg.in_hand_max_rot > 0:
+            held = held_at_start(frames)
+            d = _sample_scaled(n_seg * per_demo, cfg.in_hand_max_trans, cfg.in_hand_max_rot, 0.0, 1.0, rng)
+            self.delta[:, 1:] = d.reshape(n_seg, per_demo, 6) * held[:, None, None]
         # action chunks of every frame, unperturbed, with their padding mask (past the segment's end)
         H = cfg.horizon
         self.chunk_t = np.zeros((len(frames.t), H + 1), np.int64)
@@ -225,8 +248,9 @@ class Augmenter:
         xi = self.xi[f.seg[rows], traj]
         steps = self.chunk_t[rows]  # (B, H+1) demo steps of the chunk (clamped at the segment end)
         t0 = f.t[rows]
-        # (B, H+1, 4, 4): the trajectory's ξ scaled by the decay at each chunk step
-        T_aug = _perturbation(decay(steps, start[:, None], rend[:, None], cfg.id_schedule)[..., None] * xi[:, None, :])
+        # (B, H+1, 4, 4): the trajectory's ξ scaled by the decay at each chunk step, after its in-hand offset Δ
+        D = _perturbation(self.delta[f.seg[rows], traj])
+        T_aug = D[:, None] @ _perturbation(decay(steps, start[:, None], rend[:, None], cfg.id_schedule)[..., None] * xi[:, None, :])
         acts = np.zeros((B, cfg.horizon, ACTION_DIM), np.float32)
         for b in range(B):
             d = segs[b].demo
@@ -235,12 +259,12 @@ class Augmenter:
             k = t0[b] + np.arange(cfg.horizon)
             term = ((k >= segs[b].end) if cfg.term_target == "step" else (k == segs[b].end)).astype(np.float64)
             acts[b] = encode_actions(a, f.grip_cmd[d][st], term)
-        pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs])
+        pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs], D)
         c = f.close[rows]
-        T_aug_close = _perturbation(decay(c, start, rend, cfg.id_schedule)[:, None] * xi)
+        T_aug_close = D @ _perturbation(decay(c, start, rend, cfg.id_schedule)[:, None] * xi)
         return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
                 "pad": self.pad[rows], "progress": self._progress(rows, T_aug_close, T_aug[:, 0]), "rows": rows,
-                "T_aug": T_aug}
+                "T_aug": T_aug, "T_in_hand": D}
 
     def ood_batch(self, B: int) -> dict:
         f, cfg, rng = self.f, self.cfg, self.rng
@@ -265,9 +289,11 @@ class Augmenter:
                                         self.cfg.progress_steps)
         return out
 
-    def _observation(self, rows: np.ndarray, T_aug: np.ndarray, demos: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    def _observation(self, rows: np.ndarray, T_aug: np.ndarray, demos: list[int],
+                     D: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Policy input (B, N, 4) = [xyz, is_target] and validity mask (B, N) for frames ``rows``
-        seen from the EE perturbed by T_aug (B, 4, 4)."""
+        seen from the EE perturbed by T_aug (B, 4, 4); a held object's points move by the in-hand
+        offsets D (B, 4, 4) (module docstring), the gripper's stay."""
         f, cfg, rng = self.f, self.cfg, self.rng
         B, P = len(rows), f.target.shape[1]
         nt, nh = cfg.n_target_points, cfg.n_hand_points
@@ -279,7 +305,12 @@ class Augmenter:
             tgt[b] = tgt[b] @ T[:3, :3].T + T[:3, 3]
         t_mask = frustum_mask(tgt.reshape(-1, 3), self.K, self.size, self.size, self.near, self.far).reshape(B, nt)
         t_mask &= f.target_ok[rows][:, None]
-        hand = np.take_along_axis(f.hand[rows], hi[..., None], axis=2).reshape(B, 2 * nh, 3)
+        hand = np.take_along_axis(f.hand[rows], hi[..., None], axis=2).astype(np.float64)  # (B, 2, nh, 3)
+        if D is not None:
+            for b in range(B):
+                T = camera_transform_for_ee_perturbation(f.T_ee_c[demos[b]], D[b])
+                hand[b, 1] = hand[b, 1] @ T[:3, :3].T + T[:3, 3]
+        hand = hand.reshape(B, 2 * nh, 3)
         h_mask = np.repeat(f.hand_ok[rows], nh, axis=1)
         pts = np.concatenate([np.concatenate([tgt, np.ones((B, nt, 1))], -1),
                               np.concatenate([hand, np.zeros((B, 2 * nh, 1))], -1)], axis=1).astype(np.float32)

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from sid.configuration_sid import SIDConfig
-from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry
+from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry, held_at_start
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
 from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment
 from sid.pipeline import SIDController, route
@@ -91,6 +91,47 @@ def test_augmented_batch_is_action_observation_consistent():
     for i, t in enumerate(spike["rows"]):
         assert np.array_equal(spike["action"][i, :, TERM_DIM], (t + np.arange(cfg.horizon) == end).astype(np.float32))
     assert (flow_weight(torch.as_tensor(spike["pad"]), "spike")[..., TERM_DIM] == (~torch.as_tensor(spike["pad"])).float()).all()
+
+
+def test_in_hand_augmentation_keeps_the_held_object_on_the_demo_path():
+    frames, ee, T_ee_c, obj_w = _synthetic_frames()
+    held_ee = np.array([[0.01 * i, -0.005 * i, 0.1 + 0.003 * i] for i in range(8)])  # in the EE frame
+    held_cam = transform_points(inv(T_ee_c), held_ee).astype(np.float32)  # rigid in the hand: fixed in the camera
+    frames.hand[:, 1] = held_cam
+    frames.hand_ok[:, 1] = True  # held from the stage's first frame on
+    frames.grip_cmd[0][:] = -1.0
+    frames.close[:] = -1
+    assert held_at_start(frames).tolist() == [True]
+    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4, in_hand_max_trans=0.02, in_hand_max_rot=0.35)
+    b = Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(3)).id_batch(64)
+    D = b["T_in_hand"]
+    offset = np.array([perturbation_magnitude(d, cfg.in_hand_max_trans, cfg.in_hand_max_rot) for d in D])
+    assert (offset <= 1 + 1e-9).all() and (offset > 0.05).sum() > 32  # the demo itself (Δ = I) is 1 of 101 trajectories
+    for i, t in enumerate(b["rows"]):
+        T_aug = b["T_aug"][i]
+        # the held object stays where the demo had it in the world; the EE holding it sits at ee·Δ
+        world = transform_points(ee[t] @ T_ee_c, held_cam.astype(np.float64))
+        seen = transform_points(inv(ee[t] @ D[i] @ T_ee_c), world)
+        assert all(np.isclose(seen, q, atol=1e-5).all(1).any() for q in b["points"][i, 12:16, :3])
+        assert (b["points"][i, 8:12, :3] == 0).all()  # the gripper's points stay
+        assert b["mask"][i, 12:16].all() and (b["points"][i, 8:16, 3] == 0).all()
+        # the target reprojects by Δ·T_aug(t) (the stage's static world point seen from the perturbed EE)
+        tgt = transform_points(inv(ee[t] @ T_aug[0] @ T_ee_c), obj_w[None])[0]
+        valid = b["mask"][i, :8]
+        assert np.allclose(b["points"][i, :8][valid, :3], tgt, atol=1e-5)
+        # the chunk carries the offset EE along the demo's path: ee(t)·Δ·T_aug(t) → ee(t+1)·Δ·T_aug(t+1)
+        a = b["action"][i, 0]
+        A = _pose(rot6d_to_matrix(a[3:9].astype(np.float64)), a[:3])
+        if t + 1 <= frames.segments[0].end:
+            assert np.allclose(ee[t] @ T_aug[0] @ A, ee[t + 1] @ T_aug[1], atol=1e-5)
+        if t > frames.segments[0].reach_end:  # the decaying perturbation is gone, the in-hand offset is not
+            assert np.allclose(T_aug[0], D[i], atol=1e-12)
+    # off (the default) or without a held object at the stage's start: no offset
+    assert np.allclose(Augmenter(frames, replace(cfg, in_hand_max_trans=0.0, in_hand_max_rot=0.0), K, 384, 0.01, 4.0,
+                                 np.random.default_rng(3)).id_batch(16)["T_in_hand"], np.eye(4))
+    frames.hand_ok[0, 1] = False
+    assert np.allclose(Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(3)).id_batch(16)["T_in_hand"], np.eye(4))
+    assert "in_hand_max_rot" not in SIDConfig().train_dict() and "in_hand_max_rot" in cfg.train_dict()
 
 
 def test_ood_negatives_move_the_target_beyond_the_id_range():
