@@ -135,6 +135,15 @@ class SIDConfig:
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
+    # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
+    # recovery_shifts[k − 1] (robot base frame, m; missing entries: T_init itself). The paper's
+    # Recovery is "a predefined safe observation pose"; with the start look pose alone every
+    # Recovery after the first lands where the last one did. Traced on pour_water ood (base seed 0,
+    # session 12, scripts/sid_trace.py --index 3, 4, 9): back at T_init for the pour with the teapot
+    # in hand, the cup's origin is inside the wrist view but its segment has 0 points (the held
+    # teapot covers it), so the three Recoveries ran at once on the same view and the policy then
+    # ran blind (p_ID 0, no target points), climbing 30 cm before the cup came into view.
+    recovery_shifts: tuple[tuple[float, float, float], ...] = ()
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
 
@@ -155,6 +164,6 @@ class SIDConfig:
         d = self.to_dict()
         for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from",
                   "term_patience", "gripper_band", "gripper_levels",
-                  "eps_id", "eps_pose", "max_recoveries", "look_speed", "look_turn", "perception"):
+                  "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "look_speed", "look_turn", "perception"):
             d.pop(k)
         return d

@@ -7,8 +7,9 @@ returns one ``pd_ee_pose`` action (absolute EE target in the robot base) and a t
   cap), then run the policy until its termination dimension exceeds ε_term.
 - Closed loop (Alg. 2), per policy query: if p_ID > ε_ID run the policy's chunk; else estimate the
   pose, and if its score > ε_pose slide with the field until ‖f‖ < ε_field, else Recovery (move to
-  the episode's start look pose) — at most ``max_recoveries`` per stage, after which the field runs
-  on whatever pose there is, or the policy when there is none.
+  the episode's start look pose, the k-th of a stage shifted by ``recovery_shifts[k − 1]``) — at
+  most ``max_recoveries`` per stage, after which the field runs on whatever pose there is, or the
+  policy when there is none.
 - Between stages the robot returns to the start look pose T_init and the keys advance.
 
 The field is refused for a grasped object key: control goes to the policy. Policy chunks are
@@ -138,6 +139,14 @@ class SIDController:
         T[:3, :3] = rot6d_to_matrix(a[3:9])
         return T, float(a[GRIPPER_DIM]), float(a[TERM_DIM])
 
+    def recovery_pose(self, k: int) -> np.ndarray:
+        """Where the k-th Recovery of a stage (1-based) goes: T_init shifted by ``recovery_shifts[k − 1]``."""
+        T = self.T_init.copy()
+        shifts = self.cfg.recovery_shifts
+        if 1 <= k <= len(shifts):
+            T[:3, 3] += np.asarray(shifts[k - 1], dtype=np.float64)
+        return T
+
     def _next_stage(self) -> None:
         self.stats.stages_terminated += 1
         self.stage += 1
@@ -167,9 +176,10 @@ class SIDController:
         if self.mode == "done":
             return {"action": self._hold(ee), "terminate": True}
         if self.mode in ("return", "recovery"):
-            target, arrived = step_toward(ee, self.T_init, cfg.look_speed, cfg.look_turn)
+            goal = self.T_init if self.mode == "return" else self.recovery_pose(self.stage_recoveries)
+            target, arrived = step_toward(ee, goal, cfg.look_speed, cfg.look_turn)
             self.return_steps += 1
-            if (arrived and np.linalg.norm(ee[:3, 3] - self.T_init[:3, 3]) < 0.01) or self.return_steps > 100:
+            if (arrived and np.linalg.norm(ee[:3, 3] - goal[:3, 3]) < 0.01) or self.return_steps > 100:
                 self.mode, self.return_steps, self.slid = "start", 0, False
                 return None
             return {"action": ee_pose_action(target, self.grip), "terminate": False}

@@ -209,6 +209,30 @@ def test_closed_loop_checks_p_id_at_every_query():
     assert outs[-1]["terminate"]  # the single stage terminated: the episode ends
 
 
+def test_recoveries_visit_the_shifted_look_poses_in_turn():
+    from tasks.geometry import action_to_ee_pose
+
+    shifts = ((0.0, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, -0.1, 0.05))
+    for cfg_shifts in (shifts, ()):
+        s = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
+        s.canon = lambda obs, key: Canonical(np.zeros((0, 3)), np.zeros((10, 3)), None, 0.0, False)  # target unseen
+        ctrl = SIDController(replace(SIDConfig(), recovery_shifts=cfg_shifts), True, ["a"], s.canon, s.field, s.policy,
+                             s.p_id)
+        T_init = _pose(p=(0.5, 0.0, 0.44))
+        ee, path = T_init.copy(), [T_init[:3, 3].copy()]
+        for _ in range(120):
+            ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
+            path.append(ee[:3, 3].copy())
+        assert ctrl.stats.recoveries == 3 and ("policy", 0) in s.log  # recoveries spent, still no pose: the policy
+        # the EE reached each recovery's look pose, in turn (without shifts it never left T_init)
+        first = [next((i for i, p in enumerate(path) if np.linalg.norm(p - T_init[:3, 3] - d) < 0.005), None)
+                 for d in np.asarray(shifts)]
+        if cfg_shifts:
+            assert None not in first and first[1] < first[2]
+        else:
+            assert first[1] is None and first[2] is None
+
+
 def test_termination_is_decided_on_the_observed_state():
     """term_from="first": an end planned 2 steps ahead cuts the executed chunk there and the next
     query's first step decides (so a state that does not look finished goes on); term_from="chunk"
