@@ -57,6 +57,16 @@ class SIDConfig:
     # (1.0, 3.0), negatives from the ID range's edge, was tried on hang_cup ood (seed 0, session 7):
     # 1/10, the same as (1.5, 3.0) on a retrain; not adopted.
     ood_outer: tuple[float, float] = (1.5, 3.0)
+    # In-hand augmentation (ours, not the paper's; sid/data.py): in a stage that starts with an object
+    # in the hand, each augmented trajectory also gets a constant in-hand offset Δ (‖Δp‖ ≤ trans,
+    # angle ≤ rot about the TCP): the held object keeps the demo's world path and the EE is moved by
+    # Δ, so the policy learns to aim the held object rather than replay the demo's EE path. Why: on
+    # hang_cup (base seed 0, session 11) SID's own grasp left the mug 2–22° off the demos' in-hand
+    # rotation (the expert's 100 demos: ≤ 6.8°), and the hang then released the handle beside the peg.
+    # 0, 0 = off (the keys are then left out of the checkpoint key, so checkpoints trained before
+    # they existed stay valid).
+    in_hand_max_trans: float = 0.0
+    in_hand_max_rot: float = 0.0
 
     # ---------------------------------------------------------------- policy (§III-D)
     n_target_points: int = 128  # per sample, of the stage's target segment   # CPU budget
@@ -135,6 +145,15 @@ class SIDConfig:
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
+    # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
+    # recovery_shifts[k − 1] (robot base frame, m; missing entries: T_init itself). The paper's
+    # Recovery is "a predefined safe observation pose"; with the start look pose alone every
+    # Recovery after the first lands where the last one did. Traced on pour_water ood (base seed 0,
+    # session 12, scripts/sid_trace.py --index 3, 4, 9): back at T_init for the pour with the teapot
+    # in hand, the cup's origin is inside the wrist view but its segment has 0 points (the held
+    # teapot covers it), so the three Recoveries ran at once on the same view and the policy then
+    # ran blind (p_ID 0, no target points), climbing 30 cm before the cup came into view.
+    recovery_shifts: tuple[tuple[float, float, float], ...] = ()
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
 
@@ -155,6 +174,9 @@ class SIDConfig:
         d = self.to_dict()
         for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from",
                   "term_patience", "gripper_band", "gripper_levels",
-                  "eps_id", "eps_pose", "max_recoveries", "look_speed", "look_turn", "perception"):
+                  "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "look_speed", "look_turn", "perception"):
             d.pop(k)
+        if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:
+            d.pop("in_hand_max_trans")
+            d.pop("in_hand_max_rot")
         return d
