@@ -64,7 +64,9 @@ class SIDConfig:
     # hang_cup (base seed 0, session 11) SID's own grasp left the mug 2–22° off the demos' in-hand
     # rotation (the expert's 100 demos: ≤ 6.8°), and the hang then released the handle beside the peg.
     # 0, 0 = off (the keys are then left out of the checkpoint key, so checkpoints trained before
-    # they existed stay valid).
+    # they existed stay valid). Tried at (0.02, 0.35) on hang_cup ood, base seed 0, train_seed 0 and
+    # 1 (session 12): closed 9/20 vs 7/20 without, open 7/20 vs 11/20; the traced hang was unchanged
+    # (the policy does not read the held object's pose from its 32 hand points). Not adopted.
     in_hand_max_trans: float = 0.0
     in_hand_max_rot: float = 0.0
 
@@ -152,7 +154,9 @@ class SIDConfig:
     # session 12, scripts/sid_trace.py --index 3, 4, 9): back at T_init for the pour with the teapot
     # in hand, the cup's origin is inside the wrist view but its segment has 0 points (the held
     # teapot covers it), so the three Recoveries ran at once on the same view and the policy then
-    # ran blind (p_ID 0, no target points), climbing 30 cm before the cup came into view.
+    # ran blind (p_ID 0, no target points), climbing 30 cm before the cup came into view. Tried
+    # there (same checkpoint, 10 trials): ±12 cm sideways 6/10 (the same as without), +15 / +28 cm up
+    # 5/10 (the cup still hidden 28 cm up, IK failures at the top). Not adopted: () = T_init.
     recovery_shifts: tuple[tuple[float, float, float], ...] = ()
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
