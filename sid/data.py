@@ -192,10 +192,8 @@ def load_frames(h5_path, stage_keys: list[str]) -> Frames:
 
 def held_at_start(frames: Frames) -> np.ndarray:
     """(n_segments,) bool: the segment's first frame has an object in the hand."""
-    first = {}
-    for i, s in enumerate(frames.seg):
-        first.setdefault(int(s), i)
-    return np.array([frames.hand_ok[first[s], 1] for s in range(len(frames.segments))], bool)
+    _, first = np.unique(frames.seg, return_index=True)  # every segment has frames, in order
+    return frames.hand_ok[first, 1].astype(bool)
 
 
 def encode_actions(rel: np.ndarray, grip: np.ndarray, term: np.ndarray) -> np.ndarray:
