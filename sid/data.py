@@ -53,7 +53,7 @@ import numpy as np
 from bench.dataset import trajectory_names
 from bench.keyframes import detect
 from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee_perturbation, frustum_mask
-from tasks.geometry import inv, rot6d
+from tasks.geometry import inv, rot6d, transform_points
 
 ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
 GRIPPER_DIM, TERM_DIM = 9, 10
@@ -257,7 +257,8 @@ class Augmenter:
             k = t0[b] + np.arange(cfg.horizon)
             term = ((k >= segs[b].end) if cfg.term_target == "step" else (k == segs[b].end)).astype(np.float64)
             acts[b] = encode_actions(a, f.grip_cmd[d][st], term)
-        pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs], D)
+        # without in-hand offsets (the default) the held points stay as they are: no per-sample loop
+        pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs], D if self.delta.any() else None)
         c = f.close[rows]
         T_aug_close = D @ _perturbation(decay(c, start, rend, cfg.id_schedule)[:, None] * xi)
         return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
@@ -299,15 +300,13 @@ class Augmenter:
         hi = rng.integers(P, size=(B, 2, nh))
         tgt = np.take_along_axis(f.target[rows], ti[..., None], axis=1).astype(np.float64)
         for b in range(B):
-            T = camera_transform_for_ee_perturbation(f.T_ee_c[demos[b]], T_aug[b])
-            tgt[b] = tgt[b] @ T[:3, :3].T + T[:3, 3]
+            tgt[b] = transform_points(camera_transform_for_ee_perturbation(f.T_ee_c[demos[b]], T_aug[b]), tgt[b])
         t_mask = frustum_mask(tgt.reshape(-1, 3), self.K, self.size, self.size, self.near, self.far).reshape(B, nt)
         t_mask &= f.target_ok[rows][:, None]
         hand = np.take_along_axis(f.hand[rows], hi[..., None], axis=2).astype(np.float64)  # (B, 2, nh, 3)
         if D is not None:
             for b in range(B):
-                T = camera_transform_for_ee_perturbation(f.T_ee_c[demos[b]], D[b])
-                hand[b, 1] = hand[b, 1] @ T[:3, :3].T + T[:3, 3]
+                hand[b, 1] = transform_points(camera_transform_for_ee_perturbation(f.T_ee_c[demos[b]], D[b]), hand[b, 1])
         hand = hand.reshape(B, 2 * nh, 3)
         h_mask = np.repeat(f.hand_ok[rows], nh, axis=1)
         pts = np.concatenate([np.concatenate([tgt, np.ones((B, nt, 1))], -1),
