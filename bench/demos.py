@@ -35,12 +35,14 @@ control step t (the observation before action t), so no method re-renders a demo
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,19 +79,43 @@ class DemoSet:
         return json.loads((self.path / "meta.json").read_text())
 
 
-def code_version() -> str:
-    """The git tree hash of tasks/ (the scenes and the expert), of this module and of
-    bench/observations.py (what a step captures), or the package version outside a git checkout."""
+_TASKS_IMPORT = re.compile(r"^\s*(?:from\s+tasks\.(\w+)\s+import|import\s+tasks\.(\w+))", re.M)
+
+
+def demo_code_paths(task: str) -> list[str]:
+    """The files a task's demos are made from: the task's own module, what it imports from tasks/
+    (transitively: base, robot, expert, …; multi_pnp_box also pnp_box), tasks/__init__.py, this
+    module and bench/observations.py (what a step captures) with what they import from tasks/.
+    Another task's module is not among them unless imported, so fixing one scene leaves the other
+    tasks' demos (and checkpoints) valid."""
+    import tasks
+
     repo = Path(__file__).resolve().parents[1]
+    module = tasks.get_task(task).env_cls.__module__.rsplit(".", 1)[-1]
+    todo, found = [f"tasks/{module}.py", "tasks/__init__.py", "bench/demos.py", "bench/observations.py"], set()
+    while todo:
+        path = todo.pop()
+        if path in found or not (repo / path).is_file():
+            continue
+        found.add(path)
+        todo += [f"tasks/{a or b}.py" for a, b in _TASKS_IMPORT.findall((repo / path).read_text())]
+    return sorted(found)
+
+
+def code_version(task: str) -> str:
+    """One hash of the git blobs of ``demo_code_paths(task)`` (``+dirty`` when one of them has
+    uncommitted changes), or the package version outside a git checkout."""
+    repo = Path(__file__).resolve().parents[1]
+    paths = demo_code_paths(task)
     try:
-        paths = ["tasks", "bench/demos.py", "bench/observations.py"]
         out = subprocess.run(["git", "rev-parse", *(f"HEAD:{p}" for p in paths)], cwd=repo, capture_output=True,
                              text=True, timeout=10)
         st = subprocess.run(["git", "status", "--porcelain", "--", *paths], cwd=repo, capture_output=True,
                             text=True, timeout=10)
         if out.returncode == 0:
             dirty = any(line[:2] != "??" for line in st.stdout.splitlines())
-            return "-".join(h[:12] for h in out.stdout.split()) + ("+dirty" if dirty else "")
+            blobs = " ".join(f"{p}:{h}" for p, h in zip(paths, out.stdout.split(), strict=True))
+            return hashlib.sha1(blobs.encode()).hexdigest()[:12] + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass
     from importlib.metadata import version
@@ -103,7 +129,7 @@ def demo_set_id(task: str, placement: str, n: int, seed: int) -> str:
     if placement not in PLACEMENTS:
         raise DemoError(f"unknown placement {placement!r}; choose from {', '.join(PLACEMENTS)}")
     return config_hash({"task": task, "placement": placement, "n": n, "seed": seed, "format": FORMAT_VERSION,
-                        "env": env_hash(task, "id", "id"), "code": code_version()})
+                        "env": env_hash(task, "id", "id"), "code": code_version(task)})
 
 
 def demo_root() -> Path:
@@ -180,26 +206,35 @@ def demo_over(held: int, expert_done: bool) -> bool:
     return held >= SUCCESS_HOLD_STEPS or (expert_done and not held)
 
 
-def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tuple[bool, dict]:
-    """Run the expert from the env's current (just reset) state, capturing every step."""
-    from tasks.geometry import action_to_ee_pose, inv
-
-    steps: list[dict] = []
-    labels = []
-    actions = []
+def run_expert(env, expert, max_steps: int, before_step: Callable[[dict], None]) -> tuple[bool, list[np.ndarray]]:
+    """The demos' expert loop from the env's current (just reset) state: each step calls
+    ``before_step(label)`` with the expert's label (to record the state before the action), then
+    acts; it stops by ``demo_over`` or after ``max_steps``. Returns (success held, the actions)."""
+    actions: list[np.ndarray] = []
     held = 0  # consecutive successful steps at the end
     for _ in range(max_steps):
-        lab = expert.label()
-        snap = capture_step(env, rng)
+        before_step(expert.label())
         a = expert.act()  # past its last phase the expert holds that phase's target
-        steps.append(snap)
-        labels.append(lab)
         actions.append(np.asarray(a, np.float32))
         _, _, _, _, info = env.step(a)
         held = held + 1 if bool(info["success"][0]) else 0
         if demo_over(held, expert.done):
             break
-    success = held >= SUCCESS_HOLD_STEPS
+    return held >= SUCCESS_HOLD_STEPS, actions
+
+
+def record_episode(env, expert, rng: np.random.Generator, max_steps: int) -> tuple[bool, dict]:
+    """Run the expert from the env's current (just reset) state, capturing every step."""
+    from tasks.geometry import action_to_ee_pose, inv
+
+    steps: list[dict] = []
+    labels: list[dict] = []
+
+    def capture(label: dict) -> None:
+        labels.append(label)
+        steps.append(capture_step(env, rng))
+
+    success, actions = run_expert(env, expert, max_steps, capture)
     T = len(steps)
     data = {k: np.stack([s[k] for s in steps]) for k in steps[0] if k != "T_ee_c"}
     data["T_ee_c"] = steps[0]["T_ee_c"]
@@ -411,7 +446,7 @@ def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, pro
     meta = {"id": sid, "task": task, "env_id": info.env_id, "placement": placement, "n": n, "base_seed": seed,
             "episode_seeds": [a["seed"] for a in kept], "attempts": len(attempts),
             "failed_seeds": [a["seed"] for a in attempts if not a["ok"]], "attempt_seeds": [a["seed"] for a in attempts],
-            "format": FORMAT_VERSION, "code": code_version(), "wall_s": round(time.time() - t0, 1),
+            "format": FORMAT_VERSION, "code": code_version(task), "wall_s": round(time.time() - t0, 1),
             "size_mb": round(h5_size / 2**20, 2), "wrist_points": WRIST_POINTS, "global_points": GLOBAL_POINTS,
             "workers": workers}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1))

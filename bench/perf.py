@@ -3,7 +3,8 @@
 Measures in one run, on this machine:
 - physics-only control steps/s (no rendering; the expert's actions on pnp_box),
 - one wrist-camera segmented point-cloud capture (update_render + capture + position/segmentation
-  download + back-projection to a camera-frame cloud), ms, after a warm-up (the first capture in a
+  download + back-projection to a camera-frame cloud), ms: the median over 8 states of a pnp_box expert
+  episode and the slowest of them, after a warm-up (the first capture in a
   process compiles shaders, ≈ 6 s), and the labelled cloud a method gets (``wrist_cloud``), ms,
 - one global-camera RGB capture, ms,
 - one demo frame as `bench demos` records it (wrist cloud, global image and cloud, poses), ms,
@@ -16,9 +17,12 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
+
 from tasks.perception import GLOBAL, WRIST, capture
 
 CAPTURE_EVERY = 8
+STATES = 8  # states along the pnp_box expert episode at which the wrist capture is timed
 
 
 def wrist_capture(u) -> dict:
@@ -87,7 +91,17 @@ def main(args) -> int:
     out["first_capture_s"] = round(time.perf_counter() - t, 2)
     for _ in range(3):
         wrist_capture(u)
-    out["wrist_capture_ms"] = round(1000 * _time(lambda: wrist_capture(u), 30), 2)
+    # A capture's cost depends on what fills the view: time it at STATES states along the episode
+    # (replayed from the reset) and report the median and the slowest state.
+    env.reset(seed=0)
+    per_state = []
+    for i, a in enumerate(actions, 1):
+        env.step(a)
+        if i % (len(actions) // STATES) == 0:
+            per_state.append(1000 * _time(lambda: wrist_capture(u), 10))
+    out["wrist_capture_ms"] = round(float(np.median(per_state)), 2)
+    out["wrist_capture_ms_max"] = round(max(per_state), 2)
+    out["wrist_capture_states"] = len(per_state)
     global_capture(u)
     out["global_capture_ms"] = round(1000 * _time(lambda: global_capture(u), 30), 2)
     out["wrist_points"] = int(len(wrist_capture(u)["points"]))
@@ -95,8 +109,6 @@ def main(args) -> int:
 
     # what a method gets: the capture plus a label (object key / gripper) per point, T^ee_c, grasp
     out["wrist_cloud_ms"] = round(1000 * _time(lambda: observe_wrist_cloud(env, None), 30), 2)
-    import numpy as np
-
     from bench.demos import capture_step
 
     rng = np.random.default_rng(0)
@@ -118,8 +130,9 @@ def main(args) -> int:
         print(json.dumps(out))
     else:
         print(f"physics only: {out['physics_steps_per_s']} control steps/s (pnp_box, expert actions)")
-        print(f"wrist segmented point-cloud capture: {out['wrist_capture_ms']} ms ({out['wrist_points']} points; "
-              f"first capture in the process {out['first_capture_s']} s)")
+        print(f"wrist segmented point-cloud capture: {out['wrist_capture_ms']} ms median over {out['wrist_capture_states']} "
+              f"states of an expert episode, {out['wrist_capture_ms_max']} ms at the slowest ({out['wrist_points']} "
+              f"points; first capture in the process {out['first_capture_s']} s)")
         print(f"labelled wrist cloud (bench.observations wrist_cloud: the capture + labels): {out['wrist_cloud_ms']} ms")
         print(f"global RGB capture: {out['global_capture_ms']} ms")
         print(f"one demo frame (bench.demos.capture_step: wrist cloud + global image/cloud + poses): {out['demo_frame_ms']} ms")

@@ -39,14 +39,13 @@ def record(env, task: str, index: int, base_seed: int) -> dict:
     expert is in when it chooses action t. The final state after the last action is appended with
     the last label repeated, so every array has ``steps + 1`` rows."""
     import tasks
-    from bench.demos import SUCCESS_HOLD_STEPS, demo_over
+    from bench.demos import run_expert
     from bench.seeding import episode_seed
 
     raw, info = env.reset(seed=episode_seed(task, "id", "id", index, base_seed), options={"episode_index": index})
     ex = tasks.get_task(task).make_expert(env, replan=True)
     u = env.unwrapped
     poses, widths, stages, kinds, phases = [], [], [], [], []
-    held, steps = 0, 0  # the demos' stopping rule (bench.demos.demo_over): success held, or the expert done
 
     def observe(lab):
         poses.append(np.asarray(u.tcp_pose(), dtype=np.float64))
@@ -55,17 +54,9 @@ def record(env, task: str, index: int, base_seed: int) -> dict:
         kinds.append(str(lab["kind"]))
         phases.append(str(lab["phase"]))
 
-    while True:
-        lab = ex.label()
-        observe(lab)
-        a = ex.act()
-        raw, _, _, _, info = env.step(a)
-        steps += 1
-        held = held + 1 if bool(info["success"][0]) else 0
-        if demo_over(held, ex.done) or steps >= u.max_steps:
-            break
-    observe(lab)
-    success = held >= SUCCESS_HOLD_STEPS
+    success, actions = run_expert(env, ex, u.max_steps, observe)  # the demos' loop and stopping rule
+    steps = len(actions)
+    observe({"stage": stages[-1], "kind": kinds[-1], "phase": phases[-1]})  # the final state, the last label
     return {"ee": np.stack(poses), "width": np.asarray(widths), "stage": np.asarray(stages),
             "kind": np.asarray(kinds), "phase": np.asarray(phases), "success": success, "steps": steps}
 

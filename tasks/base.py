@@ -217,7 +217,28 @@ class SIDTaskEnv(BaseEnv):
         return ee_pose_action(np.linalg.inv(self.base_pose()) @ self.look_pose(), gripper)
 
     def is_grasped(self, key: str) -> bool:
-        return bool(self.agent.is_grasping(self.objects[key]).any())
+        return self._fingers_both_touch(key) and bool(self.agent.is_grasping(self.objects[key]).any())
+
+    def _fingers_both_touch(self, key: str) -> bool:
+        """Whether both fingers are in contact with the key's body. ManiSkill's ``is_grasping`` needs
+        ≥ 0.5 N from each finger, so without both contacts it is false: one scan of the contact list
+        answers that exactly (CPU sim) without its force and angle tensors (≈ 1.2 ms a call, a fifth of
+        a multi_pnp_box demo frame's Python time). Always true on the GPU sim (no shortcut there)."""
+        if self.scene.gpu_sim_enabled:
+            return True
+        body = self.objects[key]._bodies[0].entity
+        fingers = [self.agent.finger1_link._bodies[0].entity, self.agent.finger2_link._bodies[0].entity]
+        touched = [False, False]
+        for contact in self.scene.px.get_contacts():
+            a, b = contact.bodies[0].entity, contact.bodies[1].entity
+            other = b if a == body else a if b == body else None
+            if other is None:
+                continue
+            for i, finger in enumerate(fingers):
+                touched[i] = touched[i] or other == finger
+            if all(touched):
+                return True
+        return False
 
     def set_object_pose(self, key: str, T_world: np.ndarray) -> None:
         """Kinematic teleport of an object (disturbances); zeroes its velocity."""
@@ -235,6 +256,8 @@ class SIDTaskEnv(BaseEnv):
 
     def lifted_and_grasped(self, key: str, height: float = 0.04) -> torch.Tensor:
         """The grasp stages' check: the key's origin is above ``height`` and the gripper holds it."""
+        if not self._fingers_both_touch(key):
+            return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         return (self.objects[key].pose.p[:, 2] > height) & self.agent.is_grasping(self.objects[key])
 
     # ---------------------------------------------------------------- helpers for subclasses

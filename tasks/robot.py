@@ -3,7 +3,7 @@ end-effector-pose controller that counts its IK failures.
 
 Why our own agent (DESIGN.md §3): a capture with the shipped visuals costs ≈ 70 ms on a CPU
 (lavapipe) because the RealSense mesh on ``camera_link`` has ≈ 425k triangles and the arm links
-≈ 126k more. We swap in quadric-decimated copies of the arm's visual meshes and a box for the
+≈ 126k more. We swap in quadric-decimated copies (≤ 1000 faces per geometry) of the arm's visual meshes and a box for the
 camera housing, generated once from the meshes ManiSkill ships (nothing is downloaded) into the
 cache. Collision meshes are untouched, so physics is the same as ``panda_wristcam``; every camera
 (wrist, global, video) still sees the whole arm.
@@ -33,7 +33,9 @@ from scipy.spatial.transform import Rotation
 WRIST_CAMERA_UID = "hand_camera"
 WRIST_CAMERA_SIZE = 384  # ≥ 256²; 384² gives a 5 cm object ≥ 300 points at the look pose (cost barely grows)
 WRIST_CAMERA_FOV = np.pi / 2
-DECIMATE_FACES = 3000  # per visual mesh geometry; the links are smooth castings
+DECIMATE_FACES = 1000  # per visual mesh geometry; the links are smooth castings. 3000 → 1000 took the wrist
+# capture from a median 12.8 to 10.9 ms along a pnp_box expert episode (session 13, /tmp probe over 8 states);
+# the 128² global image and the 384² wrist view look the same at these sizes
 _SRC_URDF = Path(PACKAGE_ASSET_DIR) / "robots/panda/panda_v3.urdf"
 
 

@@ -221,3 +221,13 @@ def test_running_stats_equal_the_stats_of_the_concatenation():
     xi = np.concatenate([i.reshape(-1, 3).astype(np.float64) for i in imgs])
     si = _running_stats(imgs)
     assert len(si["mean"]) == 3 and np.allclose(si["mean"], xi.mean(0)) and np.allclose(si["std"], xi.std(0))
+
+
+def test_a_task_demo_id_hashes_its_own_scene_and_what_it_imports():
+    from bench.demos import demo_code_paths
+
+    hang = demo_code_paths("hang_cup")
+    assert {"tasks/hang_cup.py", "tasks/base.py", "tasks/robot.py", "bench/demos.py", "bench/observations.py",
+            "tasks/perception.py"} <= set(hang)
+    assert "tasks/pnp_box.py" not in hang and "tasks/pour_water.py" not in hang
+    assert "tasks/pnp_box.py" in demo_code_paths("multi_pnp_box")  # it builds on pnp_box's phases

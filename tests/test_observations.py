@@ -73,3 +73,15 @@ def test_capture_points_convert_gl_millimetres_to_opencv_metres():
 
     sel = np.array([[1000, 2000, -500, 9], [-3, 0, -1, 1]], np.int16)
     assert np.allclose(_mm_to_cv_m(sel), [[1.0, -2.0, 0.5], [-0.003, 0.0, 0.001]])
+
+
+def test_downsample_is_the_rounded_block_mean():
+    from bench.observations import downsample
+
+    img = np.random.default_rng(0).integers(0, 256, (384, 384, 3), dtype=np.uint8)
+    ref = np.round(img.reshape(128, 3, 128, 3, 3).astype(np.float64).mean(axis=(1, 3)))
+    assert np.array_equal(downsample(img, 128), ref.astype(np.uint8))
+    flat = np.full((6, 6, 3), 7, np.uint8)
+    assert np.array_equal(downsample(flat, 2), np.full((2, 2, 3), 7, np.uint8))
+    with pytest.raises(ValueError):
+        downsample(img, 100)

@@ -59,3 +59,23 @@ def test_pick_check_needs_grasp_and_lift(pnp_env):
             break
     assert ex.phase.name == "return_1"
     assert _checks(pnp_env)[1], "grasped and lifted by the expert"
+
+
+def test_the_contact_shortcut_answers_as_maniskills_is_grasping(pnp_env):
+    """`is_grasped` skips ManiSkill's force test when a finger does not touch the object: along an
+    expert episode (free, pushed, grasped, released) both answer the same at every step."""
+    import tasks
+
+    pnp_env.reset(seed=2)
+    u = pnp_env.unwrapped
+    ex = tasks.get_task("pnp_box").make_expert(pnp_env)
+    seen = set()
+    for _ in range(260):
+        for key in u.object_keys:
+            ours = u.is_grasped(key)
+            assert ours == bool(u.agent.is_grasping(u.objects[key]).any()), (key, ex.phase.name)
+            seen.add((key, ours))
+        pnp_env.step(ex.act())
+        if ex.done:
+            break
+    assert ("object", True) in seen and ("object", False) in seen
