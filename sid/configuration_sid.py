@@ -158,6 +158,12 @@ class SIDConfig:
     # there (same checkpoint, 10 trials): ±12 cm sideways 6/10 (the same as without), +15 / +28 cm up
     # 5/10 (the cup still hidden 28 cm up, IK failures at the top). Not adopted: () = T_init.
     recovery_shifts: tuple[tuple[float, float, float], ...] = ()
+    # … and turned by recovery_turns[k − 1] (a rotation vector in the TCP frame, rad; missing entries:
+    # T_init's orientation). Probed in session 13 (pour_water ood, the expert's grasp, back at the look
+    # pose with the teapot in hand, Ω's seeds 1_000_000 + i, not evaluation seeds): the cup's pixels at
+    # T_init are < 200 in 3 of 20 resets; a 15° turn about the TCP's x or y shows it in most of those
+    # (moving up shows less: it shrinks the cup behind the same teapot footprint). Off (()) until measured.
+    recovery_turns: tuple[tuple[float, float, float], ...] = ()
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
 
@@ -178,7 +184,7 @@ class SIDConfig:
         d = self.to_dict()
         for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from",
                   "term_patience", "gripper_band", "gripper_levels",
-                  "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "look_speed", "look_turn", "perception"):
+                  "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "recovery_turns", "look_speed", "look_turn", "perception"):
             d.pop(k)
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:
             d.pop("in_hand_max_trans")

@@ -7,9 +7,9 @@ returns one ``pd_ee_pose`` action (absolute EE target in the robot base) and a t
   cap), then run the policy until its termination dimension exceeds ε_term.
 - Closed loop (Alg. 2), per policy query: if p_ID > ε_ID run the policy's chunk; else estimate the
   pose, and if its score > ε_pose slide with the field until ‖f‖ < ε_field, else Recovery (move to
-  the episode's start look pose, the k-th of a stage shifted by ``recovery_shifts[k − 1]``) — at
-  most ``max_recoveries`` per stage, after which the field runs on whatever pose there is, or the
-  policy when there is none.
+  the episode's start look pose, the k-th of a stage shifted by ``recovery_shifts[k − 1]`` and
+  turned by ``recovery_turns[k − 1]``) — at most ``max_recoveries`` per stage, after which the
+  field runs on whatever pose there is, or the policy when there is none.
 - Between stages the robot returns to the start look pose T_init and the keys advance.
 
 The field is refused for a grasped object key: control goes to the policy. Policy chunks are
@@ -140,11 +140,14 @@ class SIDController:
         return T, float(a[GRIPPER_DIM]), float(a[TERM_DIM])
 
     def recovery_pose(self, k: int) -> np.ndarray:
-        """Where the k-th Recovery of a stage (1-based) goes: T_init shifted by ``recovery_shifts[k − 1]``."""
+        """Where the k-th Recovery of a stage (1-based) goes: T_init shifted by ``recovery_shifts[k − 1]``
+        (base frame) and turned by ``recovery_turns[k − 1]`` (about the TCP)."""
         T = self.T_init.copy()
-        shifts = self.cfg.recovery_shifts
+        shifts, turns = self.cfg.recovery_shifts, self.cfg.recovery_turns
         if 1 <= k <= len(shifts):
             T[:3, 3] += np.asarray(shifts[k - 1], dtype=np.float64)
+        if 1 <= k <= len(turns):
+            T[:3, :3] = T[:3, :3] @ so3_exp(np.asarray(turns[k - 1], dtype=np.float64))
         return T
 
     def _next_stage(self) -> None:

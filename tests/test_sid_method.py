@@ -274,6 +274,35 @@ def test_recoveries_visit_the_shifted_look_poses_in_turn():
             assert first[1] is None and first[2] is None
 
 
+def test_recoveries_turn_about_the_tcp_as_configured():
+    from tasks.geometry import action_to_ee_pose, rotation_angle, so3_exp
+
+    turns = ((0.0, 0.0, 0.0), (0.26, 0.0, 0.0), (0.0, -0.26, 0.0))
+    s = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
+    s.canon = lambda obs, key: Canonical(np.zeros((0, 3)), np.zeros((10, 3)), None, 0.0, False)  # target unseen
+    ctrl = SIDController(replace(SIDConfig(), recovery_turns=turns), True, ["a"], s.canon, s.field, s.policy, s.p_id)
+    T_init = _pose(p=(0.5, 0.0, 0.44))
+    ee, poses = T_init.copy(), [T_init.copy()]
+    for _ in range(150):
+        ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
+        poses.append(ee.copy())
+    assert ctrl.stats.recoveries == 3
+    goals = [T_init[:3, :3] @ so3_exp(np.asarray(w)) for w in turns]
+    # a look pose counts as reached within one step's turn (the return's arrival rule)
+    tol = SIDConfig().look_turn + 1e-6
+    first = [next((i for i, T in enumerate(poses) if rotation_angle(T[:3, :3].T @ R) <= tol
+                   and np.linalg.norm(T[:3, 3] - T_init[:3, 3]) < 0.005), None) for R in goals]
+    assert None not in first and first[1] < first[2]  # each turned look pose reached, in turn, in place
+    # without turns the orientation never leaves T_init's
+    s2 = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
+    s2.canon = s.canon
+    ctrl = SIDController(SIDConfig(), True, ["a"], s2.canon, s2.field, s2.policy, s2.p_id)
+    ee = T_init.copy()
+    for _ in range(150):
+        ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
+        assert rotation_angle(T_init[:3, :3].T @ ee[:3, :3]) < 1e-6
+
+
 def test_termination_is_decided_on_the_observed_state():
     """term_from="first": an end planned 2 steps ahead cuts the executed chunk there and the next
     query's first step decides (so a state that does not look finished goes on); term_from="chunk"
