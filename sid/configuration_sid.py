@@ -161,9 +161,10 @@ class SIDConfig:
     # … and turned by recovery_turns[k − 1] (a rotation vector in the TCP frame, rad; missing entries:
     # T_init's orientation). Probed in session 13 (pour_water ood, the expert's grasp, back at the look
     # pose with the teapot in hand, Ω's seeds 1_000_000 + i, not evaluation seeds): the cup's pixels at
-    # T_init are < 200 in 4 of 20 resets; a 15–30° turn about the TCP's y shows it in most of those without
-    # spilling (about x spills water; moving up shows less: it shrinks the cup behind the same teapot
-    # footprint). scripts/held_view_probe.py; results/sid/held_view_pour_water.txt. Off (()) until measured.
+    # T_init are < 200 in 4 of 20 resets, ≥ 500 in 15; turned −30° about the TCP's y, ≥ 500 in 19 (3 of
+    # the 4) without spilling (turns about x spill up to 24 of 24 spheres; moving up shows less: the cup shrinks
+    # behind the same teapot footprint). scripts/held_view_probe.py, results/sid/held_view_pour_water.txt.
+    # Off (()) until measured in closed loop.
     recovery_turns: tuple[tuple[float, float, float], ...] = ()
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
