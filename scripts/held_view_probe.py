@@ -98,7 +98,8 @@ def main() -> int:
                 err = np.linalg.norm(u.tcp_pose()[:3, 3] - T[:3, 3])
                 cell = f"{name}:{px}" + ("" if err < 0.01 else f"(ik{err * 1000:.0f}mm)")
                 if spill is not None:
-                    lost = int(len(spill()) - spill().sum())
+                    inside = spill()
+                    lost = int(len(inside) - inside.sum())
                     cell += f"[s{lost}]" if lost else ""
                 row.append(cell)
             print(f"reset {i} (seed {OMEGA_SEED_BASE + i}) | " + " ".join(row), flush=True)

@@ -217,7 +217,13 @@ class SIDTaskEnv(BaseEnv):
         return ee_pose_action(np.linalg.inv(self.base_pose()) @ self.look_pose(), gripper)
 
     def is_grasped(self, key: str) -> bool:
-        return self._fingers_both_touch(key) and bool(self.agent.is_grasping(self.objects[key]).any())
+        return bool(self.grasping(key).any())
+
+    def grasping(self, key: str) -> torch.Tensor:
+        """ManiSkill's ``is_grasping`` of the key's body (per env), skipped when a finger does not touch it."""
+        if not self._fingers_both_touch(key):
+            return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        return self.agent.is_grasping(self.objects[key])
 
     def _fingers_both_touch(self, key: str) -> bool:
         """Whether both fingers are in contact with the key's body. ManiSkill's ``is_grasping`` needs
@@ -256,9 +262,7 @@ class SIDTaskEnv(BaseEnv):
 
     def lifted_and_grasped(self, key: str, height: float = 0.04) -> torch.Tensor:
         """The grasp stages' check: the key's origin is above ``height`` and the gripper holds it."""
-        if not self._fingers_both_touch(key):
-            return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        return (self.objects[key].pose.p[:, 2] > height) & self.agent.is_grasping(self.objects[key])
+        return (self.objects[key].pose.p[:, 2] > height) & self.grasping(key)
 
     # ---------------------------------------------------------------- helpers for subclasses
     def _new_object(self, key: str, build, kinematic: bool = False, color=None):
