@@ -250,21 +250,29 @@ def test_closed_loop_checks_p_id_at_every_query():
     assert outs[-1]["terminate"]  # the single stage terminated: the episode ends
 
 
-def test_recoveries_visit_the_shifted_look_poses_in_turn():
+def _run_target_unseen(cfg: SIDConfig, steps: int) -> tuple[SIDController, list, np.ndarray, list[np.ndarray]]:
+    """A closed-loop controller whose target is never seen (no pose, p_ID 0.1), driven for ``steps``
+    steps with the EE following each commanded target: (controller, the script's query log, T_init,
+    the EE poses from T_init on)."""
     from tasks.geometry import action_to_ee_pose
 
+    s = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
+    s.canon = lambda obs, key: Canonical(np.zeros((0, 3)), np.zeros((10, 3)), None, 0.0, False)  # target unseen
+    ctrl = SIDController(cfg, True, ["a"], s.canon, s.field, s.policy, s.p_id)
+    T_init = _pose(p=(0.5, 0.0, 0.44))
+    ee, poses = T_init.copy(), [T_init.copy()]
+    for _ in range(steps):
+        ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
+        poses.append(ee.copy())
+    return ctrl, s.log, T_init, poses
+
+
+def test_recoveries_visit_the_shifted_look_poses_in_turn():
     shifts = ((0.0, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, -0.1, 0.05))
     for cfg_shifts in (shifts, ()):
-        s = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
-        s.canon = lambda obs, key: Canonical(np.zeros((0, 3)), np.zeros((10, 3)), None, 0.0, False)  # target unseen
-        ctrl = SIDController(replace(SIDConfig(), recovery_shifts=cfg_shifts), True, ["a"], s.canon, s.field, s.policy,
-                             s.p_id)
-        T_init = _pose(p=(0.5, 0.0, 0.44))
-        ee, path = T_init.copy(), [T_init[:3, 3].copy()]
-        for _ in range(120):
-            ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
-            path.append(ee[:3, 3].copy())
-        assert ctrl.stats.recoveries == 3 and ("policy", 0) in s.log  # recoveries spent, still no pose: the policy
+        ctrl, log, T_init, poses = _run_target_unseen(replace(SIDConfig(), recovery_shifts=cfg_shifts), 120)
+        path = [T[:3, 3] for T in poses]
+        assert ctrl.stats.recoveries == 3 and ("policy", 0) in log  # recoveries spent, still no pose: the policy
         # the EE reached each recovery's look pose, in turn (without shifts it never left T_init)
         first = [next((i for i, p in enumerate(path) if np.linalg.norm(p - T_init[:3, 3] - d) < 0.005), None)
                  for d in np.asarray(shifts)]
@@ -275,17 +283,10 @@ def test_recoveries_visit_the_shifted_look_poses_in_turn():
 
 
 def test_recoveries_turn_about_the_tcp_as_configured():
-    from tasks.geometry import action_to_ee_pose, rotation_angle, so3_exp
+    from tasks.geometry import rotation_angle, so3_exp
 
     turns = ((0.0, 0.0, 0.0), (0.26, 0.0, 0.0), (0.0, -0.26, 0.0))
-    s = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
-    s.canon = lambda obs, key: Canonical(np.zeros((0, 3)), np.zeros((10, 3)), None, 0.0, False)  # target unseen
-    ctrl = SIDController(replace(SIDConfig(), recovery_turns=turns), True, ["a"], s.canon, s.field, s.policy, s.p_id)
-    T_init = _pose(p=(0.5, 0.0, 0.44))
-    ee, poses = T_init.copy(), [T_init.copy()]
-    for _ in range(150):
-        ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
-        poses.append(ee.copy())
+    ctrl, _, T_init, poses = _run_target_unseen(replace(SIDConfig(), recovery_turns=turns), 150)
     assert ctrl.stats.recoveries == 3
     goals = [T_init[:3, :3] @ so3_exp(np.asarray(w)) for w in turns]
     # a look pose counts as reached within one step's turn (the return's arrival rule)
@@ -294,13 +295,8 @@ def test_recoveries_turn_about_the_tcp_as_configured():
                    and np.linalg.norm(T[:3, 3] - T_init[:3, 3]) < 0.005), None) for R in goals]
     assert None not in first and first[1] < first[2]  # each turned look pose reached, in turn, in place
     # without turns the orientation never leaves T_init's
-    s2 = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
-    s2.canon = s.canon
-    ctrl = SIDController(SIDConfig(), True, ["a"], s2.canon, s2.field, s2.policy, s2.p_id)
-    ee = T_init.copy()
-    for _ in range(150):
-        ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
-        assert rotation_angle(T_init[:3, :3].T @ ee[:3, :3]) < 1e-6
+    _, _, T_init, poses = _run_target_unseen(SIDConfig(), 150)
+    assert all(rotation_angle(T_init[:3, :3].T @ T[:3, :3]) < 1e-6 for T in poses)
 
 
 def test_termination_is_decided_on_the_observed_state():
