@@ -91,9 +91,11 @@ class DP3Config:
     adam_eps: float = 1e-8  # config/dp3.yaml: optimizer.eps
     weight_decay: float = 1e-6  # config/dp3.yaml: optimizer.weight_decay
     lr_warmup_steps: int = 500  # config/dp3.yaml: training.lr_warmup_steps (cosine schedule: training.lr_scheduler)
-    # CPU budget: config/dp3.yaml training.num_epochs 3000 (≈ 10⁵–10⁶ steps) → 8000, ≈ 80 min at 0.61 s/step
-    # (2 threads, idle, measured 2026-12-15; the issue allows up to 90 min where convergence needs it); × train_scale
-    train_steps: int = 8000
+    # CPU budget: config/dp3.yaml training.num_epochs 3000 (≈ 10⁵–10⁶ steps) → 5000 (× profile.train_scale),
+    # inside the issue's 90 min: ≈ 1 s/step, 2 threads, idle (the point encoder's LayerNorm/ReLU over
+    # 64 × 2 × 512 points is ~45 % of a step); pnp_box's 100 demos trained in 4881 s (2026-12-19, cc49474);
+    # 5000 × 64 windows ≈ 14 epochs of pnp_box's 22 701
+    train_steps: int = 5000
     seed: int = 42  # config/dp3.yaml: training.seed
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code
 
