@@ -92,10 +92,11 @@ class ACTConfig:
     lr_backbone: float = 1e-4  # CPU budget: imitate_episodes.py lr_backbone = 1e-5 for a pretrained backbone; ours trains from scratch
     weight_decay: float = 1e-4  # detr/main.py --weight_decay 1e-4 (AdamW, build_ACT_model_and_optimizer)
     batch_size: int = 8  # README --batch_size 8
-    # CPU budget: README --num_epochs 2000 = 20 000 steps for 80 training demos (see above) → 9000 (× profile.
+    # CPU budget: README --num_epochs 2000 = 20 000 steps for 80 training demos (see above) → 8000 (× profile.
     # train_scale). Idle, 2 threads: 0.196 s/step with one camera on open_drawer (2026-12-15), 0.32–0.38 s on
-    # pnp_box's set; with both cameras 0.50 s/step on pnp_box, ≈ 76 min (session 8), inside the 90 min
-    train_steps: int = 9000
+    # pnp_box's set; with both cameras 0.50 s/step on pnp_box, ≈ 76 min (session 8), inside the 90 min;
+    # one shared backbone (session 12 on) 0.62 s/step (session 14, 60 steps), so 9000 would be ≈ 93 min → 8000
+    train_steps: int = 8000
     seed: int = 0  # README --seed 0
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code
 
