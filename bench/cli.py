@@ -162,6 +162,8 @@ def _summary(method: str, args, stream: str, recs: list[dict], wall: float, resu
         "successes": sum(r["success"] for r in recs),
         "stage_success": [sum(r["stage_success"][j] for r in recs) / n for j in range(k)],
         "average_length": sum(r["average_length"] for r in recs) / max(n, 1),
+        "final_state_successes": (sum(bool(r["final_state_success"]) for r in recs)
+                                  if all("final_state_success" in r for r in recs) else None),
         "mean_steps": sum(steps) / max(n, 1),
         "median_steps": steps[n // 2] if steps else None,
         "ik_failures": sum(r["ik_failures"] for r in recs),
@@ -177,7 +179,10 @@ def _print_summary(s: dict) -> None:
     stages = " ".join(f"{x:.0%}" for x in s["stage_success"])
     print(f"{s['method']} {s['task']} {s['setting']}@{s['stream']} base seed {s['base_seed']}: "
           f"success {s['successes']}/{s['trials']} ({s['success_rate']:.0%}), per-stage [{stages}], "
-          f"Average Length {s['average_length']:.2f}, median steps {s['median_steps']}, "
+          f"Average Length {s['average_length']:.2f}, "
+          + (f"final state in any order {s['final_state_successes']}/{s['trials']}, "
+             if s["final_state_successes"] is not None else "")
+          + f"median steps {s['median_steps']}, "
           f"IK failures {s['ik_failures']}, failures {s['failures'] or '-'}"
           + (f", disturbance fired {s['disturbance_fired']:.0%}" if s["disturbance_fired"] is not None else "")
           + f", {s['wall_s']}s")

@@ -5,6 +5,13 @@ disturbances; ``run_episode`` resets it to the episode's seed, steps a policy un
 succeeds, the policy terminates, the step budget runs out or the episode fails (physics blow-up,
 object off the table, policy exception), and returns an :class:`EpisodeResult`.
 
+Success is counted in stage order (DESIGN.md §6): stage k is credited only at a step where stages
+< k already are, and the episode succeeds once every stage is credited and the task's final check
+holds. A policy can reach the goal state out of order (pnp_box: the object dropped through the
+half-open flap, the flap pushed open afterwards); that is not a success, but the first step at which
+the task's final check held in any order is kept as ``final_state_step`` so the gap is reported
+(``bench tables``: the stages table), never hidden.
+
 A policy has ``reset(episode: EpisodeContext)`` and ``act(obs) -> action | dict``; the dict form
 may carry ``action`` (one action or an (H, d) chunk executed in order) and ``terminate``.
 """
@@ -49,9 +56,14 @@ class EpisodeResult:
     stage_steps: list[int | None] = field(default_factory=list)  # step at which each stage first succeeded
     placement: dict | None = None
     policy_stats: dict | None = None  # the policy's own episode_stats(), if it has them
+    final_state_step: int | None = None  # first step at which the task's final check held, in any stage order
+
+    @property
+    def final_state_success(self) -> bool:
+        return self.final_state_step is not None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "final_state_success": self.final_state_success}
 
 
 def make_env(task: str, setting: str, stream: str | None = None, render_mode: str | None = None,
@@ -80,7 +92,7 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
     n_stages = len(u.stages)
     progress, stage_steps = 0, [None] * n_stages
     frames = [] if video_path else None
-    failure, success, steps = None, False, 0
+    failure, success, steps, final_step = None, False, 0, None
     try:
         policy.reset(ctx)
     except Exception as e:  # noqa: BLE001 — a policy's failure is the episode's result, not a crash
@@ -118,7 +130,10 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
         if _dropped(u):
             failure = "object_dropped"
             break
-        if progress == n_stages and bool(info["success"][0]):
+        final = bool(info["success"][0])
+        if final and final_step is None:
+            final_step = steps
+        if progress == n_stages and final:
             success = True
             break
     if failure is None and not success:
@@ -138,7 +153,7 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
         steps=steps, wall_s=round(time.time() - t0, 3), failure_reason=None if success else failure,
         ik_failures=int(u.agent.ik_failures), disturbance=dist, stage_steps=stage_steps,
         placement={k: [round(float(x), 4) for x in v] for k, v in u.placement.objects.items()},
-        policy_stats=stats,
+        policy_stats=stats, final_state_step=final_step,
     )
 
 

@@ -232,6 +232,7 @@ def make_record(res: dict, job: Job, cell: CellRun, base_seed: int, invocation: 
         "average_length": res["average_length"], "steps": res["steps"], "stage_steps": res["stage_steps"],
         "wall_s": res["wall_s"], "failure_reason": res["failure_reason"], "ik_failures": res["ik_failures"],
         "disturbance": res["disturbance"], "placement": res["placement"], "policy_stats": res["policy_stats"],
+        "final_state_success": res["final_state_success"], "final_state_step": res["final_state_step"],
         "method_config": m.config(), "versions": versions(), "git_rev": git_revision(), "invocation": invocation,
         "finished_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }

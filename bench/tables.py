@@ -186,7 +186,8 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
     import tasks
 
     g = Grid("stages", "Per-stage success and Average Length (multi-stage tasks)",
-             ["Task", "Method", "Setting", "n", "Per-stage success % (stage: object/task key)", "Average Length"])
+             ["Task", "Method", "Setting", "n", "Per-stage success % (stage: object/task key)", "Average Length",
+              "Final state, any order %"])
     for (m, t, s, st), c in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0], kv[0][2], kv[0][3])):
         if c.n == 0 or c.records[0]["n_stages"] < 2:
             continue
@@ -199,11 +200,25 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
             stages = [f"stage {j + 1}" for j in range(k)]
         per = [sum(r["stage_success"][j] for r in c.records) / c.n for j in range(len(stages))]
         al = sum(r["average_length"] for r in c.records) / c.n
+        fs = final_state_rate(c)
         g.rows.append([t, PAPER_LABEL.get(m, m), f"{s}@{st}", str(c.n),
-                       " · ".join(f"{name} {_pct(p)}" for name, p in zip(stages, per, strict=False)), f"{al:.2f} / {len(stages)}"])
+                       " · ".join(f"{name} {_pct(p)}" for name, p in zip(stages, per, strict=False)), f"{al:.2f} / {len(stages)}",
+                       "—" if fs is None else _pct(fs)])
         g.csv_rows.append({"task": t, "method": m, "setting": s, "stream": st, "n": c.n,
-                           **{f"stage_{j}": round(p, 4) for j, p in enumerate(per)}, "average_length": round(al, 4)})
+                           **{f"stage_{j}": round(p, 4) for j, p in enumerate(per)}, "average_length": round(al, 4),
+                           "final_state_rate": "" if fs is None else round(fs, 4)})
+    g.notes.append("Per-stage success and Average Length count stages in order (README, Protocol: Success). Final state, "
+                   "any order: the episodes in which the task's final check held at some step in any stage order (not a "
+                   "success: out of order); — where the cell's records predate the field.")
     return g
+
+
+def final_state_rate(c: Cell) -> float | None:
+    """Fraction of the cell's episodes whose task final check held at some step, in any stage order;
+    None when a record lacks the field (recorded before it existed)."""
+    if c.n == 0 or any("final_state_success" not in r for r in c.records):
+        return None
+    return sum(bool(r["final_state_success"]) for r in c.records) / c.n
 
 
 def paired(a: Cell, b: Cell) -> tuple[int, int, int]:

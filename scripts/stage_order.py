@@ -9,10 +9,10 @@ task's final check holds. A policy that, say, drops pnp_box's object through the
 and pushes the flap past its open angle afterwards ends in the task's goal state (the last stage's
 check holds) but is a timeout in the records. This script re-runs a cell's episodes exactly as the
 evaluator does (same jobs, seeds and observation path; the method's cached checkpoint is used)
-with the env wrapped to note, at every step, the task's own ``success`` flag, and prints one JSON
-line per episode: the in-order outcome, whether it matches the committed record, and whether (and
-when first) the final-state check held. ``--part i/n`` runs every n-th episode from the i-th, so
-two processes can share the cell.
+and prints one JSON line per episode: the in-order outcome, whether it matches the committed record,
+and whether (and when first) the task's final check held in any order (``final_state_step``, which
+records made since 2026-12-19 hold themselves; this script is for the ones made before).
+``--part i/n`` runs every n-th episode from the i-th, so two processes can share the cell.
 """
 
 from __future__ import annotations
@@ -22,29 +22,8 @@ import json
 import sys
 from pathlib import Path
 
-import gymnasium as gym
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-
-
-class FinalStateSpy(gym.Wrapper):
-    """Keeps the step at which the env's ``success`` (the task's final-state check) first held, and
-    the last step's flags."""
-
-    def reset(self, **kwargs):
-        self.steps, self.first_success, self.last = 0, None, None
-        return self.env.reset(**kwargs)
-
-    def step(self, action):
-        out = self.env.step(action)
-        info = out[4]
-        self.steps += 1
-        ok = bool(info["success"][0])
-        if ok and self.first_success is None:
-            self.first_success = self.steps
-        self.last = {"success": ok, "stage_checks": [bool(x) for x in info["stage_success"][0].cpu().numpy()]}
-        return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,7 +38,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", default=str(ROOT / "results"), help="where the records to compare with are")
     args = ap.parse_args(argv)
 
-    import bench.episode as episode
     from bench import evaluator
     from bench.contract import get_profile
     from bench.registry import load_method
@@ -70,9 +48,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, KeyError) as e:
         print(f"stage_order: {e}", file=sys.stderr)
         return 2
-    make_env = episode.make_env
-    episode.make_env = lambda *a, **k: FinalStateSpy(make_env(*a, **k))  # what evaluator._env_for builds
-
     cells = evaluator.plan_cells([method], args.task, args.setting, args.trials, args.seed, profile, set())
     path = evaluator.run_dir_for(Path(args.results), args.task, args.setting, args.seed, profile) / "episodes.jsonl"
     recorded = {}
@@ -84,13 +59,12 @@ def main(argv: list[str] | None = None) -> int:
     for cell in cells:
         for job in cell.jobs[part::nparts]:
             _, r = evaluator.run_job(job)
-            spy = evaluator._WORKER["env"]
             rec = recorded.get(job.index)
             print(json.dumps({
                 "trial": job.index, "stream": job.stream, "success": r["success"], "stage_steps": r["stage_steps"],
                 "matches_record": None if rec is None else rec["stage_steps"] == r["stage_steps"],
-                "final_state_success": spy.last["success"], "first_final_state_success_step": spy.first_success,
-                "final_stage_checks": spy.last["stage_checks"]}), flush=True)
+                "final_state_success": r["final_state_success"], "final_state_step": r["final_state_step"]}),
+                  flush=True)
     return 0
 
 

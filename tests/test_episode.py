@@ -1,3 +1,10 @@
+from types import SimpleNamespace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
 from baselines.expert import ExpertPolicy
 from bench.episode import EpisodeContext, make_env, run_episode
 from bench.seeding import episode_seed
@@ -32,3 +39,48 @@ def test_episode_seeds_differ_by_stream_and_index():
     s = {episode_seed("pnp_box", "dynamic", st, i, 0) for st in ("id", "workspace") for i in range(10)}
     assert len(s) == 20
     assert episode_seed("pnp_box", "id", "id", 0, 0) != episode_seed("pnp_box", "id", "id", 0, 1000)
+
+
+class _ScriptedStages(gym.Env):
+    """A stand-in env whose stage checks follow a script, one row per step (the last row repeats)."""
+
+    stages = ("open", "pick", "place")
+    max_steps = 6
+    object_keys = ()
+
+    def __init__(self, rows):
+        self.rows = rows
+        self.agent = SimpleNamespace(ik_failures=0, robot=SimpleNamespace(get_qpos=lambda: torch.zeros(7)))
+        self.placement = SimpleNamespace(objects={})
+        self.t = 0
+
+    def reset(self, seed=None, options=None):
+        self.t = 0
+        return np.zeros(1), {}
+
+    def step(self, action):
+        row = self.rows[min(self.t, len(self.rows) - 1)]
+        self.t += 1
+        flags = torch.tensor([row], dtype=torch.bool)
+        return np.zeros(1), 0.0, False, False, {"stage_success": flags, "success": flags[:, -1]}
+
+
+class _Idle:
+    def reset(self, ctx):
+        pass
+
+    def act(self, obs):
+        return np.zeros(1)
+
+
+@pytest.mark.parametrize("rows, success, average_length, final_step", [
+    ([[1, 0, 0], [1, 1, 0], [1, 0, 1]], True, 3, 3),  # in order: a success at the final check
+    ([[0, 1, 0], [1, 0, 0], [1, 0, 1]], False, 1, 3),  # picked before the flap counted: goal state out of order
+    ([[1, 0, 0], [1, 1, 0], [1, 1, 0]], False, 2, None),  # never at the goal
+])
+def test_stages_count_in_order_and_the_out_of_order_goal_state_is_kept(rows, success, average_length, final_step):
+    env = _ScriptedStages(rows)
+    r = run_episode(env, _Idle(), EpisodeContext("pnp_box", "id", "id", 0, 1, env))
+    assert (r.success, r.average_length, r.final_state_step) == (success, average_length, final_step)
+    assert r.final_state_success == (final_step is not None) and r.to_dict()["final_state_success"] == r.final_state_success
+    assert r.steps == (3 if success else env.max_steps) and (r.failure_reason is None) == success

@@ -152,3 +152,18 @@ def test_methods_sharing_training_share_one_checkpoint(tmp_path, monkeypatch):
     assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Longer(), "pnp_box", "d1", p)
     assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Open(), "pnp_box", "d2", p)
     assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Open(), "pnp_box", "d1", get_profile("paper"))
+
+
+def test_stages_table_shows_the_final_state_rate_beside_the_in_order_one(tmp_path):
+    res = tmp_path / "results"
+    # ACT: 2/10 in order, 3 more end in the goal state out of order; DP3's records predate the field
+    recs = [_rec("act", "pnp_box", "id", "id", i, i < 2, final_state_success=i < 5, final_state_step=100 if i < 5 else None)
+            for i in range(10)]
+    recs += [_rec("dp3", "pnp_box", "id", "id", i, i < 4) for i in range(10)]
+    _write(res, recs)
+    write_tables(res, base_seed=1000)
+    rows = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "stages.csv"))}
+    assert float(rows["act"]["final_state_rate"]) == pytest.approx(0.5) and rows["dp3"]["final_state_rate"] == ""
+    t1 = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "table1_static.csv")) if r["task"] == "pnp_box"
+          and r["setting"] == "id"}
+    assert t1["act"]["successes"] == "2"  # the paper tables count in order
