@@ -147,6 +147,8 @@ def cmd_run(args) -> int:
 
 
 def _summary(method: str, args, stream: str, recs: list[dict], wall: float, resumed: int) -> dict:
+    from bench.records import final_state_successes
+
     n = len(recs)
     k = recs[0]["n_stages"] if recs else 0
     fails: dict[str, int] = {}
@@ -162,8 +164,7 @@ def _summary(method: str, args, stream: str, recs: list[dict], wall: float, resu
         "successes": sum(r["success"] for r in recs),
         "stage_success": [sum(r["stage_success"][j] for r in recs) / n for j in range(k)],
         "average_length": sum(r["average_length"] for r in recs) / max(n, 1),
-        "final_state_successes": (sum(bool(r["final_state_success"]) for r in recs)
-                                  if all("final_state_success" in r for r in recs) else None),
+        "final_state_successes": final_state_successes(recs),
         "mean_steps": sum(steps) / max(n, 1),
         "median_steps": steps[n // 2] if steps else None,
         "ik_failures": sum(r["ik_failures"] for r in recs),

@@ -99,6 +99,14 @@ class RecordWriter:
         self.close()
 
 
+def final_state_successes(records: list[dict]) -> int | None:
+    """How many of ``records`` reached the task's final state in any stage order
+    (``bench.episode.EpisodeResult.final_state_step``); None when one predates that field."""
+    if any("final_state_success" not in r for r in records):
+        return None
+    return sum(bool(r["final_state_success"]) for r in records)
+
+
 def done_keys(records: Iterable[dict]) -> set[tuple]:
     return {record_key(r) for r in records}
 

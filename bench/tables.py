@@ -24,7 +24,7 @@ from pathlib import Path
 
 from bench.atomic import atomic_path, write_text_atomic
 from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
-from bench.records import read_all
+from bench.records import final_state_successes, read_all
 from bench.seeding import REPORT_BASE_SEED
 from bench.stats import mcnemar_exact, wilson
 
@@ -216,9 +216,8 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
 def final_state_rate(c: Cell) -> float | None:
     """Fraction of the cell's episodes whose task final check held at some step, in any stage order;
     None when a record lacks the field (recorded before it existed)."""
-    if c.n == 0 or any("final_state_success" not in r for r in c.records):
-        return None
-    return sum(bool(r["final_state_success"]) for r in c.records) / c.n
+    k = final_state_successes(c.records) if c.n else None
+    return None if k is None else k / c.n
 
 
 def paired(a: Cell, b: Cell) -> tuple[int, int, int]:
