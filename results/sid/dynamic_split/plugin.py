@@ -4,6 +4,8 @@ sid.method.CORRUPTED_SETTINGS)? Tuning seed 0 only.
 
 - ``ClosedCleanSegments``: SID-closed whose canonicaliser sees the episode as uncorrupted; the env's
   disturbances are unchanged (the runner, not the policy, applies them).
+- ``ClosedStepLatency``: the noisy oracle's latency one control step instead of one query.
+- ``ClosedNoErosion`` / ``ClosedNoFragment`` / ``ClosedNoStray``: the corruption with one part off.
 - ``ClosedTurns`` (results/sid/recovery_turns/plugin.py) is re-used unchanged.
 """
 from dataclasses import replace
@@ -28,12 +30,22 @@ class _UncorruptedPolicy:
         return self.inner.episode_stats()
 
 
-class ClosedCleanSegments(SIDClosed):
+class _WrappedClosed(SIDClosed):
+    """SID-closed's checkpoint and config; the episode's policy wrapped by :meth:`wrap`."""
+
+    def wrap(self, policy: SIDPolicy):
+        raise NotImplementedError
+
+    def train(self, demos, task, profile):
+        return self.wrap(super().train(demos, task, profile))
+
+
+class ClosedCleanSegments(_WrappedClosed):
     name = "sid-closed-cleanseg"
     description = "experiment: SID-closed with the segmentation corruption off (disturbances unchanged)"
 
-    def train(self, demos, task, profile):
-        return _UncorruptedPolicy(super().train(demos, task, profile))
+    def wrap(self, policy):
+        return _UncorruptedPolicy(policy)
 
 
 class _StepLatencyPolicy(_UncorruptedPolicy):
@@ -53,9 +65,50 @@ class _StepLatencyPolicy(_UncorruptedPolicy):
         return out
 
 
-class ClosedStepLatency(SIDClosed):
+class ClosedStepLatency(_WrappedClosed):
     name = "sid-closed-steplatency"
     description = "experiment: SID-closed with the noisy oracle's latency one control step, not one query"
 
-    def train(self, demos, task, profile):
-        return _StepLatencyPolicy(super().train(demos, task, profile))
+    def wrap(self, policy):
+        return _StepLatencyPolicy(policy)
+
+
+class _OnePartOff(_UncorruptedPolicy):
+    """Corruption as the setting says, with one part of the model switched off (``changes``: fields
+    of sid.perception.CorruptionModel). The rng draws stay the same in number, so the other parts see
+    the same random numbers as in sid-closed."""
+
+    def __init__(self, inner: SIDPolicy, changes: dict):
+        super().__init__(inner)
+        self.changes = changes
+
+    def reset(self, episode: EpisodeContext) -> None:
+        self.inner.reset(episode)
+        c = self.inner.canon.corruptor
+        if c is not None:
+            c.model = replace(c.model, **self.changes)
+
+
+class _ClosedOnePartOff(_WrappedClosed):
+    changes: dict = {}
+
+    def wrap(self, policy):
+        return _OnePartOff(policy, self.changes)
+
+
+class ClosedNoErosion(_ClosedOnePartOff):
+    name = "sid-closed-noerosion"
+    description = "experiment: SID-closed, segmentation corruption without the mask erosion"
+    changes = {"erosion_px": (0, 0)}
+
+
+class ClosedNoFragment(_ClosedOnePartOff):
+    name = "sid-closed-nofragment"
+    description = "experiment: SID-closed, segmentation corruption without the dropped fragment"
+    changes = {"p_fragment": 0.0}
+
+
+class ClosedNoStray(_ClosedOnePartOff):
+    name = "sid-closed-nostray"
+    description = "experiment: SID-closed, segmentation corruption without the stray points"
+    changes = {"stray_frac": (0.0, 0.0)}
