@@ -14,20 +14,27 @@ from bench.contract import EpisodeContext
 from sid.method import SIDClosed, SIDPolicy
 
 
-class _UncorruptedPolicy:
-    """Delegates to SIDPolicy; only the setting the canonicaliser is told about changes."""
+class _Delegate:
+    """An SIDPolicy behind the policy API; subclasses change one thing."""
 
     def __init__(self, inner: SIDPolicy):
         self.inner = inner
 
     def reset(self, episode: EpisodeContext) -> None:
-        self.inner.reset(replace(episode, setting="id"))  # "id" is not in CORRUPTED_SETTINGS
+        self.inner.reset(episode)
 
     def act(self, obs: dict) -> dict:
         return self.inner.act(obs)
 
     def episode_stats(self) -> dict:
         return self.inner.episode_stats()
+
+
+class _UncorruptedPolicy(_Delegate):
+    """Only the setting the canonicaliser is told about changes."""
+
+    def reset(self, episode: EpisodeContext) -> None:
+        self.inner.reset(replace(episode, setting="id"))  # "id" is not in CORRUPTED_SETTINGS
 
 
 class _WrappedClosed(SIDClosed):
@@ -48,14 +55,11 @@ class ClosedCleanSegments(_WrappedClosed):
         return _UncorruptedPolicy(policy)
 
 
-class _StepLatencyPolicy(_UncorruptedPolicy):
+class _StepLatencyPolicy(_Delegate):
     """Corruption as the setting says; the noisy oracle's latency is one control step instead of one
     query: after every step the oracle's memory holds that step's true pose of every object, so a
     query after a gap (a Recovery's move, an 8-step chunk) sees the pose one step old, in the camera
     frame of one step ago, not the pose (and camera frame) of the previous query."""
-
-    def reset(self, episode: EpisodeContext) -> None:
-        self.inner.reset(episode)
 
     def act(self, obs: dict) -> dict:
         out = self.inner.act(obs)
@@ -73,7 +77,7 @@ class ClosedStepLatency(_WrappedClosed):
         return _StepLatencyPolicy(policy)
 
 
-class _OnePartOff(_UncorruptedPolicy):
+class _OnePartOff(_Delegate):
     """Corruption as the setting says, with one part of the model switched off (``changes``: fields
     of sid.perception.CorruptionModel). The rng draws stay the same in number, so the other parts see
     the same random numbers as in sid-closed."""
