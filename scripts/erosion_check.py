@@ -1,13 +1,14 @@
-"""How much of each object's wrist segment survives ``sid.perception.erode_segment`` at radius 1 and 2
-px, against the same erosion of the projected mask with its holes filled (session 17 check).
+"""Does ``sid.perception.erode_segment`` erode a rendered segment by the pixels it says? Against the
+renderer's own mask of the segment, eroded by the same radius (session 17 found it did not; session 18
+fixed ``sid.perception.segment_pixels``).
 
     .venv/bin/python scripts/erosion_check.py --env SID-PourWater-v0 [--resets 3]
 
-``erode_segment`` rebuilds the segment's pixel mask by projecting its points; where two points land
-on one pixel (the projection does not return every point to its own pixel) the mask has holes, and
-an erosion of r px then removes more than a boundary of r px. Prints, per reset and object: points,
-distinct pixels, and the surviving fraction by ``erode_segment`` and on the hole-filled mask.
-Reads privileged state (the renderer's segmentation) for the printout only.
+Prints, per reset and object: the segment's points, the distinct pixels their projection recovers
+(``segment_pixels``) against the renderer's, and per radius r = 1, 2 px the fraction of points that
+survive ``erode_segment`` against the fraction on the renderer's mask eroded by r, and the share of
+points on which the two agree. Reads privileged state (the renderer's picture) for the printout only;
+``tests/test_sid_sim.py`` asserts the agreement on one pour_water view.
 """
 
 from __future__ import annotations
@@ -21,14 +22,45 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def main() -> int:
-    import gymnasium as gym
+def rendered_segments(env, keys: list[str]) -> tuple[dict, np.ndarray, int]:
+    """One wrist capture on the CPU renderer: {key: (points (N, 3) as the wrist cloud has them, their
+    pixels' flat indices (N,))}, the camera's K and the image size. The points come from
+    :func:`tasks.perception.capture`, the pixels from the same picture."""
+    from sid.perception import _image_size
+    from tasks.perception import WRIST, capture, intrinsic
+
+    u = env.unwrapped
+    cap = capture(env, WRIST, rgb=False)
+    ps = u.scene.sensors[WRIST].camera._render_cameras[0].get_picture("PositionSegmentation")
+    flat = ps.reshape(-1, 4)
+    valid = np.flatnonzero(flat[:, 2] < 0)  # the pixels capture() keeps, in its order
+    out = {}
+    for key in keys:
+        ids = u.segmentation_ids(key)
+        out[key] = (cap["points"][np.isin(cap["seg"], ids)], valid[np.isin(flat[valid, 3], ids)])
+    K = intrinsic(env, WRIST)
+    return out, K, _image_size(K)
+
+
+def erosion_agreement(points: np.ndarray, pixels: np.ndarray, K: np.ndarray, size: int, radius: int) -> dict:
+    """erode_segment's survivors against the renderer's mask (from ``pixels``) eroded by ``radius``."""
     from scipy import ndimage
 
+    from sid.perception import erode_segment
+
+    truth = np.zeros(size * size, bool)
+    truth[pixels] = True
+    eroded = ndimage.binary_erosion(truth.reshape(size, size), structure=np.ones((2 * radius + 1,) * 2, bool))
+    want = eroded.ravel()[pixels]
+    got = erode_segment(points, K, size, radius)
+    return {"kept": float(got.mean()), "kept_true": float(want.mean()), "agree": float((got == want).mean())}
+
+
+def main() -> int:
+    import gymnasium as gym
+
     import tasks  # noqa: F401 — registers the envs
-    from bench.observations import observe_wrist_cloud
-    from sid.perception import _image_size, erode_segment
-    from tasks.perception import WRIST, intrinsic
+    from sid.perception import segment_pixels
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="SID-PourWater-v0")
@@ -40,24 +72,16 @@ def main() -> int:
         env.reset(seed=seed)
         for _ in range(5):  # settle at the look pose
             env.step(u.look_action())
-        wc = observe_wrist_cloud(env, None)
-        K = intrinsic(env, WRIST)
-        size = _image_size(K)
-        labels = list(wc["labels"])
-        for key in u.object_keys:
-            pts = wc["points"][wc["label"] == labels.index(key)]
+        segs, K, size = rendered_segments(env, list(u.object_keys))
+        for key, (pts, pix) in segs.items():
             if not len(pts):
                 continue
-            z = pts[:, 2]
-            ui = np.clip((K[0, 0] * pts[:, 0] / z + K[0, 2]).astype(int), 0, size - 1)
-            vi = np.clip((K[1, 1] * pts[:, 1] / z + K[1, 2]).astype(int), 0, size - 1)
-            mask = np.zeros((size, size), bool)
-            mask[vi, ui] = True
-            filled = ndimage.binary_fill_holes(ndimage.binary_closing(mask) | mask)
-            row = [f"reset {seed}", key, f"points {len(pts)}", f"pixels {int(mask.sum())}"]
+            pu, pv = segment_pixels(pts, K, size)
+            row = [f"reset {seed}", key, f"points {len(pts)}", f"pixels recovered {len(np.unique(pv * size + pu))}",
+                   f"on their own pixel {np.mean(pv * size + pu == pix):.3f}"]
             for r in (1, 2):
-                full = ndimage.binary_erosion(filled, structure=np.ones((2 * r + 1, 2 * r + 1), bool))
-                row.append(f"r={r}: erode_segment {erode_segment(pts, K, size, r).mean():.3f}, hole-filled {full[vi, ui].mean():.3f}")
+                a = erosion_agreement(pts, pix, K, size, r)
+                row.append(f"r={r}: kept {a['kept']:.3f} (renderer {a['kept_true']:.3f}), agree {a['agree']:.3f}")
             print(" | ".join(row))
     env.close()
     return 0

@@ -7,7 +7,9 @@ Both noise models are fixed here, before any SID evaluation, and every record na
 tuned on results:
 
 Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the episode's rng):
-- erosion of the target mask by 0–2 pixels (mask boundaries of a real segmenter are ragged);
+- erosion of the target mask by 0–2 pixels (mask boundaries of a real segmenter are ragged); the
+  mask is rebuilt from the segment's points (:func:`segment_pixels`; until session 18 it had holes
+  and removed up to 2.5× the stated erosion from the teapot);
 - with probability 0.3 a missing fragment: the target points within 1–2.5 cm of a random target
   point are dropped (a part the mask misses);
 - stray points: 0–5 % of the target's count added from the other segments within 3 cm of it
@@ -18,7 +20,10 @@ Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the 
   estimate are the distractor's.
 
 Noisy-oracle pose estimator (returns (T^c_obj or None, score)):
-- ground truth of one query ago (one-step latency; the first query of an episode sees the current);
+- ground truth of one query ago (one query of latency; the first query of an episode sees the
+  current): one control step while a stage queries every step, but the first query after a stretch
+  without queries sees the object, in the camera frame, where it was at the previous one (session 17:
+  a one-step latency instead changed no outcome in pour_water ``dynamic``, results/sid/dynamic_split);
 - the visible fraction v = n·z² / (n_ref·z_ref²) (segment pixel count normalised by depth, against
   the object's count at the demos' first frame); score = min(1, v);
 - dropout (no pose) when v < 0.3;
@@ -86,16 +91,54 @@ class IcpModel:
     reinit_below: float = 0.7  # tracked fitness below this → register from scratch
 
 
-def erode_segment(points: np.ndarray, K: np.ndarray, size: int, radius: int) -> np.ndarray:
-    """Mask (N,) of the segment's points that survive eroding its pixel mask by ``radius`` pixels.
-    The points are the segment's pixels back-projected, so projecting them recovers the mask."""
-    if radius <= 0 or len(points) == 0:
-        return np.ones(len(points), bool)
-    z = np.maximum(points[:, 2], 1e-6)
-    u = np.clip((K[0, 0] * points[:, 0] / z + K[0, 2]).astype(int), 0, size - 1)
-    v = np.clip((K[1, 1] * points[:, 1] / z + K[1, 2]).astype(int), 0, size - 1)
+def segment_pixels(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each back-projected point's pixel (u, v), recovered by projecting it again.
+
+    The CPU renderer's positions are int16 millimetres truncated toward zero
+    (:func:`tasks.perception.capture`): that moves a point up to 1 mm toward the camera's axes, up to
+    0.6 px at the wrist camera's 34 cm, and projected as they are a third of a teapot's points leave
+    their pixel for a neighbour's (session 17, ``scripts/erosion_check.py``). Points on the mm grid
+    are therefore moved half a millimetre back out before projecting (float positions, the GPU
+    path's, as they are). A coordinate within 1 mm of an axis still reads 0 from either side of it,
+    so two points can land on one pixel: the second goes to the free 8-neighbour whose centre is
+    nearest its projection (the pixel row or column it came from)."""
+    p = np.asarray(points, dtype=np.float64)
+    mm = p * 1000.0
+    if np.all(np.abs(mm - np.round(mm)) < 1e-3):
+        p = p + 0.0005 * np.sign(np.round(mm))
+    z = np.maximum(p[:, 2], 1e-6)
+    uf, vf = K[0, 0] * p[:, 0] / z + K[0, 2], K[1, 1] * p[:, 1] / z + K[1, 2]
+    u = np.clip(np.floor(uf).astype(int), 0, size - 1)
+    v = np.clip(np.floor(vf).astype(int), 0, size - 1)
+    flat = v * size + u
+    _, first = np.unique(flat, return_index=True)
+    if len(first) < len(flat):
+        taken = set(flat[first].tolist())
+        for i in np.setdiff1d(np.arange(len(flat)), first):
+            free = [(du, dv) for dv in (-1, 0, 1) for du in (-1, 0, 1)
+                    if 0 <= u[i] + du < size and 0 <= v[i] + dv < size and (v[i] + dv) * size + u[i] + du not in taken]
+            if free:
+                du, dv = min(free, key=lambda d: (uf[i] - u[i] - d[0] - 0.5) ** 2 + (vf[i] - v[i] - d[1] - 0.5) ** 2)
+                u[i], v[i] = u[i] + du, v[i] + dv
+                taken.add(int(v[i] * size + u[i]))
+    return u, v
+
+
+def segment_mask(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The segment's pixel mask (size, size) rebuilt from its points, and each point's (u, v)."""
+    u, v = segment_pixels(points, K, size)
     mask = np.zeros((size, size), bool)
     mask[v, u] = True
+    return mask, u, v
+
+
+def erode_segment(points: np.ndarray, K: np.ndarray, size: int, radius: int) -> np.ndarray:
+    """Mask (N,) of the segment's points that survive eroding its pixel mask by ``radius`` pixels.
+    The points are the segment's pixels back-projected, so projecting them recovers the mask
+    (:func:`segment_mask`)."""
+    if radius <= 0 or len(points) == 0:
+        return np.ones(len(points), bool)
+    mask, u, v = segment_mask(points, K, size)
     eroded = ndimage.binary_erosion(mask, structure=np.ones((2 * radius + 1, 2 * radius + 1), bool))
     return eroded[v, u]
 

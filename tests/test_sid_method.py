@@ -14,7 +14,7 @@ import torch
 from sid.configuration_sid import SIDConfig
 from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry, held_at_start
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
-from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment
+from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment, segment_pixels
 from sid.pipeline import SIDController, route
 from sid.reproject import perturbation_magnitude
 from sid.training import flow_weight
@@ -440,6 +440,26 @@ def test_segment_erosion_and_fragments():
     corr = SegmentCorruptor(replace(CorruptionModel(), p_fragment=1.0, p_confuse=0.0), np.random.default_rng(0))
     out, which = corr(P, np.zeros((0, 3)), {}, K, 384)
     assert which is None and len(out) < len(P)
+
+
+def test_segment_pixels_recover_the_pixels_of_mm_truncated_points():
+    # a tilted plane 30–40 cm away, one point per pixel centre, stored as the CPU renderer does:
+    # int16 mm truncated toward zero (tasks.perception.capture); projecting them as they are
+    # put a third of such points on a neighbour's pixel
+    u, v = np.meshgrid(np.arange(100, 300), np.arange(120, 260))
+    z = 0.3 + 0.1 * (u - 100) / 200
+    ray = np.stack([(u + 0.5 - 192) / 192, (v + 0.5 - 192) / 192, np.ones_like(z, float)], -1)
+    P = (ray * z[..., None]).reshape(-1, 3)
+    Q = np.trunc(P * 1000) / 1000  # toward zero, as the int16 picture
+    pu, pv = segment_pixels(Q, K, 384)
+    assert len(np.unique(pv * 384 + pu)) == len(Q)  # every pixel recovered once
+    off = (pu != u.ravel()) | (pv != v.ravel())
+    # only points within 1 mm of an axis (they read 0 from either side) may trade pixels, with each other
+    assert np.isin(u.ravel()[off & (pu != u.ravel())], [191, 192]).all() and np.isin(v.ravel()[off & (pv != v.ravel())], [191, 192]).all()
+    inside = (u.ravel() >= 102) & (u.ravel() <= 297) & (v.ravel() >= 122) & (v.ravel() <= 257)
+    assert np.array_equal(erode_segment(Q, K, 384, 2), inside)  # a 2 px rim goes, nothing else
+    fu, fv = segment_pixels(P, K, 384)  # float positions (the GPU path): as they are
+    assert np.array_equal(fu, u.ravel()) and np.array_equal(fv, v.ravel())
 
 
 def test_confusion_switches_to_the_lookalike_and_back():

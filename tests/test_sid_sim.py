@@ -2,11 +2,17 @@
 
 - reprojection of a wrist-camera frame under an EE perturbation matches rendering the wrist
   camera at the perturbed EE pose (Chamfer ≤ 5 mm after culling), on 20 frames of expert approaches;
-- one executed field step on a static object moves the ground-truth T^c_obj to the predicted x'.
+- one executed field step on a static object moves the ground-truth T^c_obj to the predicted x';
+- the segmentation-corruption model's erosion of a rendered segment by r px equals the renderer's
+  own mask of it eroded by r px (session 17 found the teapot losing up to 2.5× its stated erosion).
 """
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
+import gymnasium as gym
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -78,3 +84,26 @@ def test_executed_field_step_moves_the_object_in_camera_to_x_next(pnp_env):
     got = object_in_camera(env, key)
     assert np.linalg.norm(got[:3, 3] - x_next[:3, 3]) < 0.002
     assert np.rad2deg(rotation_angle(got[:3, :3].T @ x_next[:3, :3])) < 1.0
+
+
+_spec = importlib.util.spec_from_file_location("erosion_check", Path(__file__).parents[1] / "scripts" / "erosion_check.py")
+erosion_check = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(erosion_check)
+
+
+def test_erosion_of_rendered_segments_matches_the_renderer_mask():
+    env = gym.make("SID-PourWater-v0", placement="id")
+    try:
+        u = env.unwrapped
+        env.reset(seed=0)  # the view session 17 measured: its teapot lost 2.5× the stated erosion
+        for _ in range(5):
+            env.step(u.look_action())
+        segs, K, size = erosion_check.rendered_segments(env, list(u.object_keys))
+    finally:
+        env.close()
+    for key, (pts, pix) in segs.items():
+        assert len(pts) > 500 and len(pts) == len(pix)
+        for r in (1, 2):
+            a = erosion_check.erosion_agreement(pts, pix, K, size, r)
+            assert a["agree"] > 0.995, (key, r, a)
+            assert abs(a["kept"] - a["kept_true"]) < 0.005, (key, r, a)
