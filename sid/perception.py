@@ -98,10 +98,11 @@ def segment_pixels(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.nda
     (:func:`tasks.perception.capture`): that moves a point up to 1 mm toward the camera's axes, up to
     0.6 px at the wrist camera's 34 cm, and projected as they are a third of a teapot's points leave
     their pixel for a neighbour's (session 17, ``scripts/erosion_check.py``). Points on the mm grid
-    are therefore moved half a millimetre back out before projecting (float positions, the GPU
-    path's, as they are). A coordinate within 1 mm of an axis still reads 0 from either side of it,
-    so two points can land on one pixel: the second goes to the free 8-neighbour whose centre is
-    nearest its projection (the pixel row or column it came from)."""
+    are therefore moved half a millimetre back out before projecting (positions off the grid as
+    they are; how the GPU renderer quantises was not measured: no GPU in these sessions). A
+    coordinate within 1 mm of an axis still reads 0 from either side of it, so two points can land
+    on one pixel: the second goes to the free 8-neighbour whose centre is nearest its projection
+    (the pixel row or column it came from)."""
     p = np.asarray(points, dtype=np.float64)
     mm = p * 1000.0
     if np.all(np.abs(mm - np.round(mm)) < 1e-3):
