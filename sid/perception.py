@@ -12,8 +12,9 @@ Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the 
   and removed up to 2.5× the stated erosion from the teapot);
 - with probability 0.3 a missing fragment: the target points within 1–2.5 cm of a random target
   point are dropped (a part the mask misses);
-- stray points: 0–5 % of the target's count added from the other segments within 3 cm of it
-  (mask bleeding into neighbours);
+- stray points: 0–5 % of the target's count added from the other segments' points within 3 cm of
+  a target point (mask bleeding into neighbours; :func:`points_near`, since session 19 — it drew
+  from a sphere about the centroid before);
 - confusion with a same-size distractor: a tracker that drifts onto a look-alike. A confusion starts
   with probability 0.02 per query while a distractor of the task's look-alike kinds is in view and
   lasts a geometric number of queries (mean 5). While confused the target segment *and* the pose
@@ -179,11 +180,21 @@ class SegmentCorruptor:
             seg = seg[np.linalg.norm(seg - c, axis=1) > rng.uniform(*m.fragment_radius)]
         n_stray = int(rng.uniform(*m.stray_frac) * len(seg))
         if n_stray and len(others) and len(seg):
-            centre = seg.mean(0)
-            near = others[np.linalg.norm(others - centre, axis=1) < np.linalg.norm(seg - centre, axis=1).max() + m.stray_radius]
+            near = points_near(others, seg, m.stray_radius)
             if len(near):
                 seg = np.concatenate([seg, near[rng.integers(len(near), size=n_stray)]])
         return seg, which
+
+
+def points_near(points: np.ndarray, segment: np.ndarray, radius: float) -> np.ndarray:
+    """The ``points`` within ``radius`` of some point of ``segment`` (where a mask bleeds into its
+    neighbours). Until session 19 the stray points came from a sphere about the segment's centroid,
+    its extent + 3 cm: the pick object 10 cm from the box in pnp_box, not the box's neighbourhood."""
+    lo, hi = segment.min(0) - radius, segment.max(0) + radius
+    cand = points[((points >= lo) & (points <= hi)).all(1)]  # a box prefilter: most queries have none near
+    if not len(cand):
+        return cand
+    return cand[cKDTree(segment).query(cand, distance_upper_bound=radius)[0] <= radius]
 
 
 def visible_fraction(n_points: int, depth: float, n_ref: float, z_ref: float) -> float:

@@ -14,7 +14,16 @@ import torch
 from sid.configuration_sid import SIDConfig
 from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry, held_at_start
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
-from sid.perception import Canonical, CorruptionModel, NoisyOracleModel, NoisyOraclePose, SegmentCorruptor, erode_segment, segment_pixels
+from sid.perception import (
+    Canonical,
+    CorruptionModel,
+    NoisyOracleModel,
+    NoisyOraclePose,
+    SegmentCorruptor,
+    erode_segment,
+    points_near,
+    segment_pixels,
+)
 from sid.pipeline import SIDController, route
 from sid.reproject import perturbation_magnitude
 from sid.training import flow_weight
@@ -440,6 +449,21 @@ def test_segment_erosion_and_fragments():
     corr = SegmentCorruptor(replace(CorruptionModel(), p_fragment=1.0, p_confuse=0.0), np.random.default_rng(0))
     out, which = corr(P, np.zeros((0, 3)), {}, K, 384)
     assert which is None and len(out) < len(P)
+
+
+def test_stray_points_come_from_the_targets_neighbourhood():
+    # a 20 cm bar at 30 cm; one neighbour 2 cm past its end, another 8 cm beside its middle (inside the
+    # sphere about the bar's centroid that the old rule drew from, 8 cm from every bar point)
+    bar = np.column_stack([np.linspace(-0.1, 0.1, 400), np.zeros(400), np.full(400, 0.3)])
+    touching = np.array([0.12, 0.0, 0.3]) + np.random.default_rng(1).normal(0, 0.002, (50, 3))
+    beside = np.array([0.0, 0.08, 0.3]) + np.random.default_rng(2).normal(0, 0.002, (50, 3))
+    model = replace(CorruptionModel(), erosion_px=(0, 0), p_fragment=0.0, p_confuse=0.0, stray_frac=(0.05, 0.05))
+    out, _ = SegmentCorruptor(model, np.random.default_rng(0))(bar, np.concatenate([touching, beside]), {}, K, 384)
+    added = out[len(bar):]
+    assert len(added) == 20 and (np.abs(added - [0.12, 0.0, 0.3]).max(1) < 0.01).all()
+    out, _ = SegmentCorruptor(model, np.random.default_rng(0))(bar, beside, {}, K, 384)
+    assert len(out) == len(bar)  # nothing within 3 cm: nothing bleeds in
+    assert len(points_near(touching, bar, 0.03)) == 50 and len(points_near(beside, bar, 0.03)) == 0
 
 
 def test_segment_pixels_recover_the_pixels_of_mm_truncated_points():
