@@ -1,7 +1,7 @@
 """Trace one SID episode step by step: what the controller decided and where the robot was.
 
     .venv/bin/python scripts/sid_trace.py --task pnp_box --setting ood --index 0 [--seed 0]
-                                          [--method sid-closed] [--profile paper]
+                                          [--method sid-closed] [--profile paper] [--corruption-probe N]
 
 Runs episode ``index`` of (task, setting, the method's stream, base seed) exactly as ``bench run``
 does (same episode seed, same checkpoint: it must exist or it is trained first) and prints one line
@@ -10,8 +10,12 @@ mode, p_ID, the env's stage flags, the TCP position, the joint positions of the 
 objects, the executed part of the chunk's termination and gripper dimensions, and the ground-truth
 distance (σ units) from the stage target's object-in-camera pose to its nearest demo approach state:
 how far from the demos the policy was asked to act. Ends with the controller's stats (routes, field
-calls, handovers). A debugging tool: it reads privileged state for the printout only; nothing it
-prints reaches the method.
+calls, handovers). With ``--corruption-probe N`` each p_ID line also gives the median p_ID of the
+same observation under each part of the segmentation-corruption model alone (clean, erosion,
+fragment, stray, all), N draws each from the probe's own generators: which part the ID head rejects
+(session 19: the stray points in pnp_box ``dynamic``). A debugging tool: it reads privileged state
+for the printout only; nothing it prints reaches the method, and the probe draws leave the
+episode's own random stream untouched.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0, help="base seed")
     ap.add_argument("--method", default="sid-closed")
     ap.add_argument("--profile", default="paper")
+    ap.add_argument("--corruption-probe", type=int, metavar="N", default=0,
+                    help="at each p_ID query also print p_ID under each corruption part alone (N draws each)")
     ap.add_argument("--in-hand-spread", type=int, metavar="N", default=0,
                     help="instead of a trace: how far each grasped object's in-hand pose in the N-demo set lies "
                          "from demo 0's (the expert's own grasp variation), then exit")
@@ -82,8 +88,12 @@ def main() -> int:
         last["chunk"], last["progress"] = a, progress
         return a
 
+    probe = CorruptionProbe(policy, args.corruption_probe) if args.corruption_probe else None
+
     def traced_id(c, width, stage, progress):
         last["p_id"] = id_fn(c, width, stage, progress)
+        if probe is not None:
+            last["probe"] = probe(last["obs"], meta["stage_keys"][stage], width, stage, progress)
         return last["p_id"]
 
     ctrl.policy_fn, ctrl.id_fn = traced_chunk, traced_id
@@ -93,6 +103,7 @@ def main() -> int:
     prev = None
     for t in range(u.max_steps):
         obs = observe(env, raw)
+        last["obs"] = obs
         out = ctrl.act(obs)
         raw, _, _, _, info = env.step(np.asarray(out["action"], np.float32))
         flags = "".join(str(int(f)) for f in info["stage_success"][0].cpu().numpy())
@@ -103,6 +114,8 @@ def main() -> int:
                 line += f" {name} q {np.round(art.get_qpos()[0].cpu().numpy(), 2).tolist()}"
             if "p_id" in last:
                 line += f" p_ID {last.pop('p_id'):.2f}"
+            if "probe" in last:
+                line += " (" + " ".join(f"{k} {v:.2f}" for k, v in last.pop("probe").items()) + ")"
             if state != prev and ctrl.mode != "done":  # can the stage's target be seen from here?
                 line += " target " + target_view(obs, meta["stage_keys"][ctrl.stage])
             if "chunk" in last:
@@ -126,6 +139,38 @@ def main() -> int:
     print(f"end at step {t}: success {bool(info['success'][0])}")
     print(ctrl.stats.to_dict())
     return 0
+
+
+class CorruptionProbe:
+    """p_ID of one observation under each part of the corruption model alone: the median of n draws,
+    each from a canonicaliser and a point sampler of the probe's own (seeded) generators."""
+
+    def __init__(self, policy, n: int):
+        from dataclasses import replace
+
+        from sid.perception import CorruptionModel
+
+        m = CorruptionModel()
+        none = {"erosion_px": (0, 0), "p_fragment": 0.0, "stray_frac": (0.0, 0.0), "p_confuse": 0.0}
+        part = {"erosion": {"erosion_px": m.erosion_px}, "fragment": {"p_fragment": 1.0},
+                "stray": {"stray_frac": m.stray_frac}}
+        self.variants = {"clean": None, **{k: replace(m, **{**none, **v}) for k, v in part.items()}, "all": m}
+        self.policy, self.n = policy, n
+        self.refs = {k: tuple(v) for k, v in policy.model.meta["refs"].items()}
+        self.rng = np.random.default_rng(0)
+
+    def __call__(self, obs: dict, key: str, width: float, stage: int, progress: np.ndarray) -> dict[str, float]:
+        from sid.perception import Canonicaliser
+
+        pol, out = self.policy, {}
+        for name, model in self.variants.items():
+            vals = []
+            for _ in range(self.n):
+                canon = Canonicaliser(self.refs, model is not None, np.random.default_rng(self.rng.integers(2**31)),
+                                      pol.cfg.perception, corruption=model)
+                vals.append(pol.p_id(pol.encode(canon(obs, key), width, stage, progress, self.rng)))
+            out[name] = float(np.median(vals))
+        return out
 
 
 def target_view(obs: dict, key: str) -> str:

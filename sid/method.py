@@ -149,20 +149,27 @@ class SIDPolicy:
                                   self._chunk, self._p_id, self.grip_levels)
         self._cache = None
 
+    def encode(self, c, width: float, stage: int, progress: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
+        """The policy's conditioning feature of one canonical observation (points sampled from ``rng``)."""
+        pts, mask = policy_input(c.target, c.hand, self.cfg, rng)
+        with torch.no_grad():
+            return self.model.policy.condition(torch.from_numpy(pts), torch.from_numpy(mask),
+                                               torch.tensor([width], dtype=torch.float32), torch.tensor([stage]),
+                                               torch.from_numpy(progress)[None])
+
+    def p_id(self, cond: torch.Tensor) -> float:
+        with torch.no_grad():
+            return float(torch.sigmoid(self.model.policy.id_logit(cond))[0])
+
     def _cond(self, c, width: float, stage: int, progress: np.ndarray) -> torch.Tensor:
         if self._cache is not None and self._cache[0] is c and np.array_equal(self._cache[1], progress):
             return self._cache[2]  # p_ID and the chunk of one observation share the encoder pass
-        pts, mask = policy_input(c.target, c.hand, self.cfg, self.rng)
-        with torch.no_grad():
-            cond = self.model.policy.condition(torch.from_numpy(pts), torch.from_numpy(mask),
-                                               torch.tensor([width], dtype=torch.float32), torch.tensor([stage]),
-                                               torch.from_numpy(progress)[None])
+        cond = self.encode(c, width, stage, progress, self.rng)
         self._cache = (c, progress, cond)
         return cond
 
     def _p_id(self, c, width: float, stage: int, progress: np.ndarray) -> float:
-        with torch.no_grad():
-            return float(torch.sigmoid(self.model.policy.id_logit(self._cond(c, width, stage, progress)))[0])
+        return self.p_id(self._cond(c, width, stage, progress))
 
     def _chunk(self, c, width: float, stage: int, progress: np.ndarray) -> np.ndarray:
         a = self.model.policy.sample(self._cond(c, width, stage, progress), self.cfg.flow_steps, generator=self.gen,
