@@ -167,7 +167,7 @@ class CorruptionProbe:
             vals = []
             for _ in range(self.n):
                 canon = Canonicaliser(self.refs, model is not None, np.random.default_rng(self.rng.integers(2**31)),
-                                      pol.cfg.perception, corruption=model)
+                                      "noisy-oracle", corruption=model)  # p_ID reads the segments, not the pose
                 vals.append(pol.p_id(pol.encode(canon(obs, key), width, stage, progress, self.rng)))
             out[name] = float(np.median(vals))
         return out
