@@ -156,7 +156,6 @@ class CorruptionProbe:
                 "stray": {"stray_frac": m.stray_frac}}
         self.variants = {"clean": None, **{k: replace(m, **{**none, **v}) for k, v in part.items()}, "all": m}
         self.policy, self.n = policy, n
-        self.refs = {k: tuple(v) for k, v in policy.model.meta["refs"].items()}
         self.rng = np.random.default_rng(0)
 
     def __call__(self, obs: dict, key: str, width: float, stage: int, progress: np.ndarray) -> dict[str, float]:
@@ -166,7 +165,7 @@ class CorruptionProbe:
         for name, model in self.variants.items():
             vals = []
             for _ in range(self.n):
-                canon = Canonicaliser(self.refs, model is not None, np.random.default_rng(self.rng.integers(2**31)),
+                canon = Canonicaliser(pol.refs, model is not None, np.random.default_rng(self.rng.integers(2**31)),
                                       "noisy-oracle", corruption=model)  # p_ID reads the segments, not the pose
                 vals.append(pol.p_id(pol.encode(canon(obs, key), width, stage, progress, self.rng)))
             out[name] = float(np.median(vals))

@@ -137,12 +137,16 @@ class SIDPolicy:
         self.canon: Canonicaliser | None = None
         self._cache: tuple | None = None
 
+    @property
+    def refs(self) -> dict[str, tuple[float, float]]:
+        """Object key → (n_ref points, z_ref) of its view in the demos' first frame (the visible fraction's reference)."""
+        return {k: tuple(v) for k, v in self.model.meta["refs"].items()}
+
     def reset(self, episode: EpisodeContext) -> None:
         self.rng = episode.rng
         self.gen = torch.Generator().manual_seed(int(episode.rng.integers(2**31)))
-        refs = {k: tuple(v) for k, v in self.model.meta["refs"].items()}
         models = episode.object_model if self.cfg.perception == "icp" else None
-        self.canon = Canonicaliser(refs, episode.setting in CORRUPTED_SETTINGS, episode.rng, self.cfg.perception,
+        self.canon = Canonicaliser(self.refs, episode.setting in CORRUPTED_SETTINGS, episode.rng, self.cfg.perception,
                                    models=models)
         field_fn = self.model.field_step if self.field_on else (lambda x, s: np.zeros(6))
         self.ctrl = SIDController(self.cfg, self.closed, self.model.meta["stage_keys"], self.canon, field_fn,
