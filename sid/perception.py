@@ -16,9 +16,10 @@ Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the 
   a target point (mask bleeding into neighbours; :func:`points_near`, since session 19 — it drew
   from a sphere about the centroid before);
 - confusion with a same-size distractor: a tracker that drifts onto a look-alike. A confusion starts
-  with probability 0.02 per query while a distractor of the task's look-alike kinds is in view and
-  lasts a geometric number of queries (mean 5). While confused the target segment *and* the pose
-  estimate are the distractor's.
+  with probability 0.02 per query while a look-alike *of the queried object* is in view
+  (:func:`lookalike_targets`; until session 20 any look-alike, so pnp_box's box could drift onto a
+  2.5 cm cube) and lasts a geometric number of queries (mean 5). While confused the target segment
+  *and* the pose estimate are the distractor's.
 
 Noisy-oracle pose estimator (returns (T^c_obj or None, score)):
 - ground truth of one query ago (one query of latency; the first query of an episode sees the
@@ -47,7 +48,7 @@ articulated parts at their current joint pose) by point-to-point ICP (:mod:`sid.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -295,12 +296,14 @@ class Canonicaliser:
     def __init__(self, labels_ref: dict[str, tuple[float, float]], corrupt: bool, rng: np.random.Generator,
                  perception: str = "noisy-oracle",
                  corruption: CorruptionModel | None = None, oracle: NoisyOracleModel | None = None,
-                 models: Callable[[str, int], np.ndarray] | None = None, icp_model: IcpModel | None = None):
+                 models: Callable[[str, int], np.ndarray] | None = None, icp_model: IcpModel | None = None,
+                 lookalike_of: Sequence[str | None] = ()):
         if perception not in ESTIMATORS:
             raise KeyError(f"unknown perception mode {perception!r}; choose from {', '.join(ESTIMATORS)}")
         if perception == "icp" and models is None:
             raise ValueError("the icp pose estimator needs the object models (EpisodeContext.object_model)")
         self.refs = labels_ref  # object key → (n_ref points, z_ref) of its view in the demos' first frame
+        self.lookalike_of = list(lookalike_of)  # per active distractor: the key it imitates, or None
         self.corruptor = SegmentCorruptor(corruption or CorruptionModel(), rng) if corrupt else None
         self.oracle = NoisyOraclePose(oracle or NoisyOracleModel(), rng)
         self.icp = IcpPose(icp_model or IcpModel(), models, rng) if perception == "icp" else None
@@ -319,7 +322,7 @@ class Canonicaliser:
         confused = None
         if self.corruptor is not None and grasped_key != key:
             others = pts[(lab != k) & ~hand_mask]
-            lookalikes = self._lookalikes(wc, poses)
+            lookalikes = self._lookalikes(wc, key)
             if "distractor_points" in wc and len(wc["distractor_points"]):
                 others = np.concatenate([others, wc["distractor_points"]])
             target, confused = self.corruptor(target, others, lookalikes, poses["K"], _image_size(poses["K"]))
@@ -342,15 +345,38 @@ class Canonicaliser:
         return {"pose_queries": int(len(e)), "pose_err_mm_median": round(float(np.median(e)), 2),
                 "pose_err_mm_p90": round(float(np.percentile(e, 90)), 2), "pose_err_over_1cm": round(float((e > 10).mean()), 3)}
 
-    def _lookalikes(self, wc: dict, poses: dict) -> dict[int, np.ndarray]:
+    def _lookalikes(self, wc: dict, key: str) -> dict[int, np.ndarray]:
+        """The visible look-alikes of ``key`` {active distractor index: points}."""
         if "distractor_points" not in wc:
             return {}
         out = {}
         for i in np.flatnonzero(wc["distractor_lookalike"]):
+            if i >= len(self.lookalike_of) or self.lookalike_of[i] != key:
+                continue
             p = wc["distractor_points"][wc["distractor_label"] == i]
             if len(p) >= 20:
                 out[int(i)] = p
         return out
+
+
+def lookalike_targets(env) -> list[str | None]:
+    """Per active distractor of the episode (the order of ``distractor_label``): the object key whose
+    look-alike it is, or None. A task declares its look-alikes by shape only
+    (``clutter_lookalikes``, the first pool entries); each goes to the object whose extents (sorted)
+    are nearest in log ratio — pnp_box's cube to ``object``, not the box; open_drawer's bar to the
+    drawer, not the cabinet. Scene geometry, as the renderer's segments are: a perception
+    simulator's input, not something a policy reads."""
+    u = getattr(env, "unwrapped", env)
+    if env is None or not getattr(u, "clutter", False):
+        return []
+    n_look = len(u.clutter_lookalikes())
+    ext = {k: np.sort(np.ptp(s.surface_points(2000), 0)) for k, s in u.object_shapes.items()}
+
+    def nearest(pool: int) -> str:
+        e = np.sort(np.ptp(u.distractor_shapes[pool].surface_points(2000), 0))
+        return min(ext, key=lambda k: float(np.abs(np.log(np.maximum(e, 1e-4) / np.maximum(ext[k], 1e-4))).max()))
+
+    return [nearest(i) if i < n_look else None for i in u.active_distractors]
 
 
 def _image_size(K: np.ndarray) -> int:

@@ -16,11 +16,13 @@ from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, gra
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
 from sid.perception import (
     Canonical,
+    Canonicaliser,
     CorruptionModel,
     NoisyOracleModel,
     NoisyOraclePose,
     SegmentCorruptor,
     erode_segment,
+    lookalike_targets,
     points_near,
     segment_pixels,
 )
@@ -494,6 +496,38 @@ def test_confusion_switches_to_the_lookalike_and_back():
     assert which == 3 and np.array_equal(out, look) and corr.events["confusions"] == 1
     out, which = corr(target, np.zeros((0, 3)), {}, K, 384)  # the look-alike left the view: back on target
     assert which is None and np.array_equal(out, target)
+
+
+def test_confusion_only_with_a_lookalike_of_the_queried_object():
+    """pnp_box's look-alike is a cube of the pick object's size: the tracker may drift onto it while it
+    tracks the object, never while it tracks the box (until session 20 it could)."""
+    pts = np.concatenate([np.zeros((60, 3)) + [0, 0, 0.3], np.zeros((60, 3)) + [0.1, 0, 0.3]])
+    T = _pose(p=(0, 0, 0.3))
+    wc = {"labels": ["box", "object", "gripper"], "points": pts.astype(np.float32), "label": np.repeat([0, 1], 60),
+          "grasped": None, "distractor_points": np.zeros((40, 3), np.float32) + [0, 0.1, 0.3],
+          "distractor_label": np.zeros(40, int), "distractor_lookalike": np.array([True, False])}
+    obs = {"wrist_cloud": wc, "object_poses": {"K": K, "objects": {"box": T, "object": T},
+                                               "distractors": [_pose(p=(0, 0.1, 0.3)), T]}}
+    model = replace(CorruptionModel(), p_confuse=1.0, erosion_px=(0, 0), p_fragment=0.0, stray_frac=(0, 0))
+    canon = Canonicaliser({}, True, np.random.default_rng(0), corruption=model, lookalike_of=["object", None])
+    assert not any(canon(obs, "box").confused for _ in range(20))
+    assert canon(obs, "object").confused
+    blind = Canonicaliser({}, True, np.random.default_rng(0), corruption=model)  # no look-alikes known: none
+    assert not blind(obs, "object").confused
+
+
+@pytest.mark.parametrize("task,key", [("pnp_box", "object"), ("multi_pnp_box", "object_0"), ("hang_cup", "mug"),
+                                      ("hang_tape", "tape"), ("pour_water", "cup"), ("open_drawer", "drawer_handle")])
+def test_each_tasks_lookalike_imitates_its_target(task, key):
+    from bench.episode import make_env
+
+    env = make_env(task, "clutter", "workspace")
+    env.reset(seed=3)
+    u, of = env.unwrapped, lookalike_targets(env)
+    env.close()
+    assert len(of) == len(u.active_distractors) and of[0] == key  # a look-alike always comes first
+    assert all(k is None for k, i in zip(of, u.active_distractors, strict=True) if i >= len(u.clutter_lookalikes()))
+    assert lookalike_targets(None) == []
 
 
 def test_noisy_oracle_latency_noise_and_dropout():
