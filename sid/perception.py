@@ -116,15 +116,28 @@ def segment_pixels(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.nda
     flat = v * size + u
     _, first = np.unique(flat, return_index=True)
     if len(first) < len(flat):
-        taken = set(flat[first].tolist())
-        for i in np.setdiff1d(np.arange(len(flat)), first):
-            free = [(du, dv) for dv in (-1, 0, 1) for du in (-1, 0, 1)
-                    if 0 <= u[i] + du < size and 0 <= v[i] + dv < size and (v[i] + dv) * size + u[i] + du not in taken]
-            if free:
-                du, dv = min(free, key=lambda d: (uf[i] - u[i] - d[0] - 0.5) ** 2 + (vf[i] - v[i] - d[1] - 0.5) ** 2)
-                u[i], v[i] = u[i] + du, v[i] + dv
-                taken.add(int(v[i] * size + u[i]))
+        # one point at a time, in index order (a moved point takes its pixel from the later ones), on
+        # Python ints: numpy scalars made this loop 60 % of a dynamic episode (session 20)
+        taken = np.zeros(size * size, bool)
+        taken[flat[first]] = True
+        taken = bytearray(taken.tobytes())
+        dup = np.setdiff1d(np.arange(len(flat)), first)
+        for i, ui, vi, fu, fv in zip(dup.tolist(), u[dup].tolist(), v[dup].tolist(), uf[dup].tolist(), vf[dup].tolist(),
+                                     strict=True):
+            best, best_d = None, 0.0
+            for du, dv in _NEIGHBOURS:  # the first of equally near free neighbours wins
+                x, y = ui + du, vi + dv
+                if 0 <= x < size and 0 <= y < size and not taken[y * size + x]:
+                    d = (fu - ui - du - 0.5) ** 2 + (fv - vi - dv - 0.5) ** 2
+                    if best is None or d < best_d:
+                        best, best_d = (x, y), d
+            if best is not None:
+                u[i], v[i] = best
+                taken[best[1] * size + best[0]] = 1
     return u, v
+
+
+_NEIGHBOURS = tuple((du, dv) for dv in (-1, 0, 1) for du in (-1, 0, 1))
 
 
 def segment_mask(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -488,6 +488,19 @@ def test_segment_pixels_recover_the_pixels_of_mm_truncated_points():
     assert np.array_equal(fu, u.ravel()) and np.array_equal(fv, v.ravel())
 
 
+def test_points_sharing_a_pixel_go_to_the_nearest_free_neighbours_in_order():
+    # four points projecting into pixel (200, 200), off-grid floats so they stay where they fall: the
+    # first keeps it, each later one takes the free 8-neighbour nearest its projection
+    fu = np.array([200.5, 200.9, 200.9, 200.1])
+    fv = np.array([200.5, 200.5, 200.9, 200.5])
+    z = 0.3 + 1e-7 * np.arange(4)
+    P = np.column_stack([(fu - 192) / 192 * z, (fv - 192) / 192 * z, z])
+    u, v = segment_pixels(P, K, 384)
+    assert list(zip(u.tolist(), v.tolist(), strict=True)) == [(200, 200), (201, 200), (200, 201), (199, 200)]
+    u, v = segment_pixels(np.repeat(P[:1], 10, 0), K, 384)  # ten on one pixel: nine neighbours, one left over
+    assert len(set(zip(u.tolist(), v.tolist(), strict=True))) == 9
+
+
 def test_confusion_switches_to_the_lookalike_and_back():
     corr = SegmentCorruptor(replace(CorruptionModel(), p_confuse=1.0, erosion_px=(0, 0), p_fragment=0.0,
                                     stray_frac=(0, 0)), np.random.default_rng(0))
