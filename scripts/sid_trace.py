@@ -52,6 +52,8 @@ def main() -> int:
     ap.add_argument("--index", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0, help="base seed")
     ap.add_argument("--method", default="sid-closed")
+    ap.add_argument("--stream", default=None, help="episode stream (dynamic/clutter: id or workspace); "
+                                                   "default the method's first")
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--corruption-probe", type=int, metavar="N", default=0,
                     help="at each p_ID query also print p_ID under each corruption part alone (N draws each)")
@@ -66,7 +68,11 @@ def main() -> int:
     if not hasattr(method, "closed"):
         print(f"error: {args.method!r} is not a SID method", file=sys.stderr)
         return 2
-    stream = streams_for(method, args.setting)[0]
+    streams = streams_for(method, args.setting)
+    stream = args.stream or streams[0]
+    if stream not in streams:
+        print(f"error: {args.method} is evaluated on {', '.join(streams)} in {args.setting}, not {stream!r}", file=sys.stderr)
+        return 2
     seed = episode_seed(args.task, args.setting, stream, args.index, args.seed)
     job = Job(method.spec, args.task, args.setting, stream, args.index, seed, get_profile(args.profile),
               demo_set_id(args.task, method.demos.placement, method.demos.n, DEMO_SEED))
