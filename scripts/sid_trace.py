@@ -172,7 +172,7 @@ class CorruptionProbe:
             vals = []
             for _ in range(self.n):
                 canon = Canonicaliser(pol.refs, model is not None, np.random.default_rng(self.rng.integers(2**31)),
-                                      "noisy-oracle", corruption=model, lookalike_of=pol.lookalike_of)  # p_ID reads the segments
+                                      "noisy-oracle", corruption=model, lookalike_of=pol.canon.lookalike_of)  # p_ID reads the segments
                 vals.append(pol.p_id(pol.encode(canon(obs, key), width, stage, progress, self.rng)))
             out[name] = float(np.median(vals))
         return out

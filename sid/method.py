@@ -135,7 +135,6 @@ class SIDPolicy:
         self.grip_levels = grip_levels
         self.ctrl: SIDController | None = None
         self.canon: Canonicaliser | None = None
-        self.lookalike_of: list[str | None] = []  # per active distractor: the key it imitates (clutter)
         self._cache: tuple | None = None
 
     @property
@@ -147,9 +146,8 @@ class SIDPolicy:
         self.rng = episode.rng
         self.gen = torch.Generator().manual_seed(int(episode.rng.integers(2**31)))
         models = episode.object_model if self.cfg.perception == "icp" else None
-        self.lookalike_of = lookalike_targets(episode.env)
         self.canon = Canonicaliser(self.refs, episode.setting in CORRUPTED_SETTINGS, episode.rng, self.cfg.perception,
-                                   models=models, lookalike_of=self.lookalike_of)
+                                   models=models, lookalike_of=lookalike_targets(episode.env))
         field_fn = self.model.field_step if self.field_on else (lambda x, s: np.zeros(6))
         self.ctrl = SIDController(self.cfg, self.closed, self.model.meta["stage_keys"], self.canon, field_fn,
                                   self._chunk, self._p_id, self.grip_levels)
