@@ -1,9 +1,10 @@
 """Trace one SID episode step by step: what the controller decided and where the robot was.
 
     .venv/bin/python scripts/sid_trace.py --task pnp_box --setting ood --index 0 [--seed 0]
-                                          [--method sid-closed] [--profile paper] [--corruption-probe N]
+                                          [--method sid-closed] [--stream workspace] [--profile paper]
+                                          [--corruption-probe N]
 
-Runs episode ``index`` of (task, setting, the method's stream, base seed) exactly as ``bench run``
+Runs episode ``index`` of (task, setting, stream — default the method's first —, base seed) exactly as ``bench run``
 does (same episode seed, same checkpoint: it must exist or it is trained first) and prints one line
 whenever the controller's (stage, mode) changes or the policy is queried: the step, the stage and
 mode, p_ID, the env's stage flags, the TCP position, the joint positions of the scene's articulated
