@@ -11,7 +11,9 @@ Writes into ``<results>/tables/`` (Markdown, LaTeX, CSV each) and ``<results>/fi
 - ``cells``: every (method, task, setting, stream) with records, whether in a paper table or not.
 
 Records of one cell with different method-config hash, env-config hash, demo set or profile are
-never merged: the group with the most records is shown and the others are listed in a footnote.
+never merged: the group recorded on the current code's scene config (env hash) with the most records
+is shown and the others are listed in a footnote. A cell whose records all predate the current
+scene config (a task's region or rule changed since) is still shown, marked † with both hashes.
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ from __future__ import annotations
 import csv
 import io
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 from bench.atomic import atomic_path, write_text_atomic
@@ -39,6 +43,7 @@ class Cell:
     stream: str
     records: list[dict]
     ignored: list[tuple[tuple, int]] = field(default_factory=list)  # (group key, n) of other configs
+    current_env: str | None = None  # the env hash the current code gives this (task, setting, stream)
 
     @property
     def n(self) -> int:
@@ -61,9 +66,28 @@ class Cell:
     def revisions(self) -> list[str]:
         return sorted({r["git_rev"] for r in self.records})
 
+    @property
+    def stale(self) -> bool:
+        """Recorded on another scene config than the current code's (None: unknown task, not judged)."""
+        return bool(self.records) and self.current_env is not None and self.group[1] != self.current_env
 
-def group_cells(records: list[dict], base_seed: int) -> dict[tuple, Cell]:
-    """(method, task, setting, stream) → the cell's records of one config group (see module doc)."""
+
+@cache
+def current_env_hash(task: str, setting: str, stream: str) -> str | None:
+    """The env-config hash the current code gives (task, setting, stream); None for a task or setting
+    it does not know (records of a plugin's own scene)."""
+    from bench.evaluator import env_hash
+
+    try:
+        return env_hash(task, setting, stream)
+    except (KeyError, ValueError):
+        return None
+
+
+def group_cells(records: list[dict], base_seed: int,
+                current_env: Callable[[str, str, str], str | None] = current_env_hash) -> dict[tuple, Cell]:
+    """(method, task, setting, stream) → the cell's records of one config group (see module doc);
+    ``current_env(task, setting, stream)`` gives the env hash that counts as current."""
     groups: dict[tuple, dict[tuple, dict]] = defaultdict(lambda: defaultdict(dict))
     for r in records:
         if r.get("base_seed") != base_seed:
@@ -73,9 +97,11 @@ def group_cells(records: list[dict], base_seed: int) -> dict[tuple, Cell]:
         groups[cell][g][(r["trial"], r["seed"])] = r  # a key recorded twice counts once
     out = {}
     for cell, gs in groups.items():
-        ranked = sorted(gs.items(), key=lambda kv: (len(kv[1]), max(x["finished_utc"] for x in kv[1].values())), reverse=True)
+        cur = current_env(*cell[1:])
+        ranked = sorted(gs.items(), key=lambda kv: (kv[0][1] == cur, len(kv[1]), max(x["finished_utc"] for x in kv[1].values())),
+                        reverse=True)
         best = sorted(ranked[0][1].values(), key=lambda r: r["trial"])
-        out[cell] = Cell(*cell, records=best, ignored=[(g, len(v)) for g, v in ranked[1:]])
+        out[cell] = Cell(*cell, records=best, ignored=[(g, len(v)) for g, v in ranked[1:]], current_env=cur)
     return out
 
 
@@ -133,20 +159,25 @@ def cell_text(c: Cell | None, paper: int | None, reason: str | None, in_paper: b
     if c is None or c.n == 0:
         return f"—{f' ({reason})' if reason else ''}{ref}"
     lo, hi = wilson(c.k, c.n)
-    star = "*" if c.ignored else ""
-    return f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}] n={c.n}{star}{ref}"
+    return f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}] n={c.n}{_marks(c)}{ref}"
+
+
+def _marks(c: Cell) -> str:
+    """``*``: records of other configs left out; ``†``: recorded on an earlier scene config."""
+    return ("*" if c.ignored else "") + ("†" if c.stale else "")
 
 
 def _csv_row(table: str, method: str, task: str, setting: str, stream: str, c: Cell | None, paper) -> dict:
     row = {"table": table, "method": method, "task": task, "setting": setting, "stream": stream,
            "n": 0, "successes": 0, "rate": "", "wilson_lo": "", "wilson_hi": "", "paper": "" if paper is None else paper,
-           "method_hash": "", "env_hash": "", "demo_set": "", "profile": "", "git_revs": "", "other_configs": 0}
+           "method_hash": "", "env_hash": "", "demo_set": "", "profile": "", "git_revs": "", "other_configs": 0,
+           "stale_env": ""}
     if c is not None and c.n:
         lo, hi = wilson(c.k, c.n)
         mh, eh, ds, pr = c.group
         row.update(n=c.n, successes=c.k, rate=round(c.rate, 4), wilson_lo=round(lo, 4), wilson_hi=round(hi, 4),
                    method_hash=mh, env_hash=eh, demo_set=ds, profile=pr, git_revs=" ".join(c.revisions),
-                   other_configs=sum(n for _, n in c.ignored))
+                   other_configs=sum(n for _, n in c.ignored), stale_env=int(c.stale))
     return row
 
 
@@ -154,6 +185,15 @@ def _ignored_note(c: Cell) -> str:
     others = ", ".join(f"method {g[0]} / env {g[1]} / demos {g[2]} / {g[3]}: n={n}" for g, n in c.ignored)
     return (f"* {c.method} {c.task} {c.setting}@{c.stream}: shows config method {c.group[0]} / env {c.group[1]}; "
             f"records of other configs not merged: {others}")
+
+
+def _stale_note(c: Cell) -> str:
+    return (f"† {c.method} {c.task} {c.setting}@{c.stream}: recorded on an earlier scene config (env {c.group[1]}; the "
+            f"current code's is {c.current_env}): re-run it with `bench run` to measure the current scene")
+
+
+def _cell_notes(c: Cell) -> list[str]:
+    return ([_ignored_note(c)] if c.ignored else []) + ([_stale_note(c)] if c.stale else [])
 
 
 def _methods_for(table: PaperTable, cells: dict[tuple, Cell]) -> list[str]:
@@ -173,12 +213,13 @@ def paper_grid(table: PaperTable, cells: dict[tuple, Cell]) -> Grid:
             paper = table.numbers.get(m, {}).get((t, s))
             row.append(cell_text(c, paper, None, in_paper=m in table.numbers))
             g.csv_rows.append(_csv_row(table.key, m, t, s, stream, c, paper))
-            if c is not None and c.ignored:
-                g.notes.append(_ignored_note(c))
+            if c is not None:
+                g.notes += _cell_notes(c)
         g.rows.append(row)
     g.notes.insert(0, "Cell: success % [95 % Wilson interval] n=episodes · the paper's number (50 real-robot trials). "
                       "dynamic/clutter cells are read from the paper rule's stream: ACT, DP3, π0.5 @id, the others @workspace. "
-                      "— : no records at this base seed (`bench run --task T --setting S --method M --seed SEED`).")
+                      "— : no records at this base seed (`bench run --task T --setting S --method M --seed SEED`). "
+                      "* : records of other configs left out; † : recorded on an earlier scene config (notes below).")
     return g
 
 
@@ -296,12 +337,11 @@ def cells_grid(cells: dict[tuple, Cell]) -> Grid:
                 fails[r["failure_reason"].split(":")[0]] += 1
         steps = sorted(r["steps"] for r in c.records)
         al = sum(r["average_length"] for r in c.records) / c.n
-        g.rows.append([m, t, f"{s}@{st}", str(c.n), f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}]" + ("*" if c.ignored else ""),
+        g.rows.append([m, t, f"{s}@{st}", str(c.n), f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}]" + _marks(c),
                        f"{al:.2f}", str(steps[c.n // 2]), ", ".join(f"{k} {v}" for k, v in sorted(fails.items())) or "-",
                        " ".join(c.revisions)])
         g.csv_rows.append(_csv_row("cells", m, t, s, st, c, None))
-        if c.ignored:
-            g.notes.append(_ignored_note(c))
+        g.notes += _cell_notes(c)
     return g
 
 
@@ -347,10 +387,11 @@ def tables_dir(results: Path, base_seed: int, kind: str = "tables") -> Path:
     return root if base_seed == REPORT_BASE_SEED else root / f"seed{base_seed}"
 
 
-def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "") -> dict:
+def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "",
+                 current_env: Callable[[str, str, str], str | None] = current_env_hash) -> dict:
     """Regenerate every table from ``results``' records; returns a summary of what was written."""
     read = read_all(results)
-    cells = group_cells(read.records, base_seed)
+    cells = group_cells(read.records, base_seed, current_env)
     seeds = sorted({r.get("base_seed") for r in read.records})
     pre = (f"Generated by `bench tables --seed {base_seed}` (code {revision or '?'}) from {sum(c.n for c in cells.values())} "
            f"records at base seed {base_seed} under {results}/runs/*/episodes.jsonl; each record names its git revision (CSV).")

@@ -26,7 +26,14 @@ from tasks.primitives import ShapeSet, add_box, add_cylinder_z, add_open_contain
 
 BOX_COLOUR = (0.55, 0.45, 0.3, 1)
 BOX_REACH_LIMIT = ("the flap push starts 11 cm in front of the box and ends 17 cm behind it: box centre x in "
-                   "[-0.25, 0.06] (0.37-0.68 m from the base), y widened to 56 cm; yaw 45 deg")
+                   "[-0.25, 0.06] (0.37-0.68 m from the base), y widened to 56 cm; yaw 45 deg; and the whole push "
+                   "path within FLAP_PUSH_REACH of the base (FlapReach)")
+# The top-down hand at the push height reaches 0.80 m from the arm's base axis (measured with the
+# controller's IK, scripts/reach_check.py: the IK miss is ≈ r − 0.802 m beyond it); placements whose push
+# path comes within 2 cm of that are refused (FlapReach). The ID region's farthest push point: 0.775 m.
+FLAP_PUSH_REACH = 0.78
+FLAP_PUSH_DEGREES = (10, 20, 30, 40, 50, 60, 70, 80, 85)  # the push's waypoints; open at 75°, further runs out of reach
+FLAP_PUSH_ABOVE_RIM = 0.0135  # TCP height over the rim: the closed fingers' tips (0.95 cm past the TCP) clear the walls
 FLAP_COLOUR = (0.42, 0.32, 0.2, 1)
 
 
@@ -82,6 +89,21 @@ def build_box(scene, spec: BoxSpec, name: str = "box"):
     return art, art.links_map[f"{name}_body"], art.links_map[f"{name}_flap"], body_shapes, flap_shapes
 
 
+def flap_push_start(spec: BoxSpec) -> np.ndarray:
+    """Where the flap push starts, in the box frame: the closed fingers' broad side against the flap's
+    front edge, 5 cm in from its right end, 1.5 cm in front of it, the TCP ``FLAP_PUSH_ABOVE_RIM`` over the rim."""
+    fx, fy = spec.flap_half
+    return np.array([-fx - 0.015, -fy + 0.05, spec.height + FLAP_PUSH_ABOVE_RIM])
+
+
+def flap_push_point(spec: BoxSpec, theta: float) -> np.ndarray:
+    """The push's start swung by ``theta`` about the pin (box frame): the TCP's path as the flap opens."""
+    start, pivot = flap_push_start(spec), spec.pivot
+    v = start - pivot
+    c, s = np.cos(theta), np.sin(theta)
+    return pivot + np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+
+
 def flap_angle(art) -> torch.Tensor:
     return art.get_qpos()[:, 0]
 
@@ -116,6 +138,49 @@ class FlapKeepout:
             if np.all(local >= lo) and np.all(local <= hi):
                 return False
         return True
+
+
+@dataclass(frozen=True)
+class FlapReach:
+    """A placement rule: the flap push's TCP path (``path``, box-frame xy) stays within ``radius`` of
+    the arm's base axis at ``base_xy``. Without it a box far out and turned toward +yaw puts the end of
+    the push up to 10 cm beyond the arm's reach (session 21: 14 of pnp_box's 50 ``ood`` episodes at
+    base seed 1000), where no demonstrated push can be replayed and the expert itself only opens the
+    flap by pressing against its reach limit (13–153 IK failures an episode)."""
+
+    box_key: str
+    path: tuple[tuple[float, float], ...]
+    base_xy: tuple[float, float]
+    radius: float
+
+    def __call__(self, objs: dict) -> bool:
+        bx, by, byaw = objs[self.box_key]
+        c, s = np.cos(byaw), np.sin(byaw)
+        return all(np.hypot(bx + c * px - s * py - self.base_xy[0], by + s * px + c * py - self.base_xy[1]) <= self.radius
+                   for px, py in self.path)
+
+
+def flap_reach(spec: BoxSpec, base_xy: tuple[float, float], box_key: str = "box",
+               radius: float = FLAP_PUSH_REACH) -> FlapReach:
+    """The :class:`FlapReach` of a box: its push from the start through every ``FLAP_PUSH_DEGREES`` waypoint."""
+    pts = [flap_push_start(spec)] + [flap_push_point(spec, np.deg2rad(d)) for d in FLAP_PUSH_DEGREES]
+    path = tuple((round(float(p[0]), 6), round(float(p[1]), 6)) for p in pts)
+    return FlapReach(box_key, path, (float(base_xy[0]), float(base_xy[1])), radius)
+
+
+@dataclass(frozen=True)
+class AllRules:
+    """A placement rule that holds when each of ``rules`` does."""
+
+    rules: tuple
+
+    def __call__(self, objs: dict) -> bool:
+        return all(rule(objs) for rule in self.rules)
+
+
+def box_placement_rule(spec: BoxSpec, base_xy: tuple[float, float], box_key: str = "box") -> AllRules:
+    """The placement rules of a box task: the open flap's area kept clear, its push within reach."""
+    return AllRules((flap_keepout(spec, box_key), flap_reach(spec, base_xy, box_key)))
 
 
 def flap_keepout(spec: BoxSpec, box_key: str = "box", clearance: float = 0.05) -> FlapKeepout:

@@ -7,8 +7,8 @@ import torch
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 
-from tasks.base import SIDTaskEnv, Stage, TaskInfo
-from tasks.box import BOX_REACH_LIMIT, BoxSpec, build_box, flap_angle, flap_keepout, inside_box
+from tasks.base import ROBOT_BASE, SIDTaskEnv, Stage, TaskInfo
+from tasks.box import BOX_REACH_LIMIT, BoxSpec, box_placement_rule, build_box, flap_angle, inside_box
 from tasks.disturbances import DisturbanceCase, Trigger
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN, ScriptedExpert
 from tasks.pnp_box import build_object, flap_phases, pick_phases, place_phases, return_phase
@@ -63,7 +63,7 @@ class MultiPnPBoxEnv(SIDTaskEnv):
         },
         min_separation={("object_0", "object_1"): 0.09, ("object_0", "object_2"): 0.09, ("object_1", "object_2"): 0.09},
         default_separation=0.20,
-        validator=flap_keepout(BoxSpec()),
+        validator=box_placement_rule(BoxSpec(), ROBOT_BASE[:2]),
     )
     disturbance_cases = (
         DisturbanceCase("displace_object_1", Trigger("approach", "object_1", 0.12, after_stage=2), "object_1",

@@ -7,8 +7,18 @@ import torch
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 
-from tasks.base import SIDTaskEnv, Stage, TaskInfo
-from tasks.box import BOX_REACH_LIMIT, BoxSpec, build_box, flap_angle, flap_keepout, inside_box
+from tasks.base import ROBOT_BASE, SIDTaskEnv, Stage, TaskInfo
+from tasks.box import (
+    BOX_REACH_LIMIT,
+    FLAP_PUSH_DEGREES,
+    BoxSpec,
+    box_placement_rule,
+    build_box,
+    flap_angle,
+    flap_push_point,
+    flap_push_start,
+    inside_box,
+)
 from tasks.disturbances import DisturbanceCase, Trigger
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN, Phase, ScriptedExpert, tcp_at
 from tasks.geometry import look_down, nearest_heading, yaw_of
@@ -56,7 +66,9 @@ class PnPBoxEnv(SIDTaskEnv):
 
     **Randomizations:**
     - box and object xy and yaw from the placement protocol (``placement`` = id | ood | workspace):
-      ID regions 10 × 10 cm, ±10°; workspace 40 × 50 cm, ±60°; OOD also perturbs the start look pose
+      ID regions 10 × 10 cm, ±10°; workspace 40 × 50 cm, ±60° (the box: 31 × 56 cm, ±45°, and no
+      placement whose flap push leaves the arm's reach, ``tasks.box.FlapReach``); OOD also perturbs the
+      start look pose
     - with ``clutter=True``, 3-6 primitive distractors (one of the object's size) near the targets
 
     **Success Conditions:**
@@ -79,7 +91,7 @@ class PnPBoxEnv(SIDTaskEnv):
             "object": Region(nominal=(-0.12, -0.12), workspace=(-0.30, 0.10, -0.25, 0.25)),
         },
         default_separation=0.20,
-        validator=flap_keepout(BoxSpec()),
+        validator=box_placement_rule(BoxSpec(), ROBOT_BASE[:2]),
     )
     disturbance_cases = (
         DisturbanceCase("displace_object", Trigger("approach", "object", 0.12, after_stage=0), "object",
@@ -149,22 +161,11 @@ def flap_phases(env, stage: int) -> list[Phase]:
     """Swing the flap open: closed fingers, top-down, against the flap's front edge near its right
     corner, pushing it along an arc about the pin until it is past the open angle."""
     spec = env.box_spec
-    fx, fy = spec.flap_half
-    pivot = spec.pivot
-    # Closed fingers span ±2.6 cm along TCP y and ±1.1 cm along TCP x, their tips 0.95 cm past
-    # the TCP: the TCP sits 1.35 cm above the rim so the tips clear the walls and press the flap's
-    # front edge; the fingers' broad side lies along that edge, 5 cm in from its right end.
-    z = spec.height + 0.0135
-    start = np.array([-fx - 0.015, -fy + 0.05, z])
+    start = flap_push_start(spec)
 
     def R(ex):  # top-down, TCP x along the push (the box's x), heading nearest the look pose's
         ref = yaw_of(ex.env.look_pose()[:3, :3])
         return look_down(nearest_heading(yaw_of(ex.pose("box")[:3, :3]), np.pi, ref))
-
-    def arc(theta):
-        v = start - pivot
-        c, s = np.cos(theta), np.sin(theta)
-        return pivot + np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
 
     phases = [
         Phase("flap_above", stage, "approach", lambda ex: tcp_at(box_point(ex, start + [0, 0, 0.08]), R(ex)),
@@ -172,12 +173,13 @@ def flap_phases(env, stage: int) -> list[Phase]:
         Phase("flap_front", stage, "approach", lambda ex: tcp_at(box_point(ex, start), R(ex)),
               GRIPPER_CLOSED, speed=0.008, tol=0.005, fallback="flap_above"),
     ]
-    for deg in (10, 20, 30, 40, 50, 60, 70, 80, 85):  # open at 75°; further runs out of reach
+    for deg in FLAP_PUSH_DEGREES:
         phases.append(Phase(f"flap_push_{deg}", stage, "interact",
-                            lambda ex, t=np.deg2rad(deg): tcp_at(box_point(ex, arc(t)), R(ex)),
+                            lambda ex, t=np.deg2rad(deg): tcp_at(box_point(ex, flap_push_point(spec, t)), R(ex)),
                             GRIPPER_CLOSED, speed=0.008, tol=0.012, timeout=30))
+    end = flap_push_point(spec, np.deg2rad(FLAP_PUSH_DEGREES[-1]))
     phases.append(Phase("flap_clear", stage, "interact",
-                        lambda ex: tcp_at(box_point(ex, arc(np.deg2rad(85)) + np.array([0, 0, 0.10])), R(ex)),
+                        lambda ex: tcp_at(box_point(ex, end + np.array([0, 0, 0.10])), R(ex)),
                         GRIPPER_CLOSED, speed=0.012, tol=0.015, timeout=30))
     return phases
 

@@ -79,3 +79,27 @@ def test_the_contact_shortcut_answers_as_maniskills_is_grasping(pnp_env):
         if ex.done:
             break
     assert ("object", True) in seen and ("object", False) in seen
+
+
+def test_the_expert_push_is_reachable_where_the_reach_rule_keeps_the_box(pnp_env):
+    """The rule (tasks.box.FlapReach) agrees with the controller's IK: at a box it keeps, at the far
+    edge of what it keeps, every push target is reached within IK tolerance; at one it refuses, the
+    push's end is centimetres out of reach (the expert then only opens the flap against its limit)."""
+    import tasks
+    from bench.reach import path_miss
+    from tasks.base import ROBOT_BASE
+    from tasks.box import BoxSpec, flap_reach
+    from tasks.regions import Placement
+    from tasks.robot import IK_POS_TOL
+
+    u = pnp_env.unwrapped
+    rule = flap_reach(BoxSpec(), ROBOT_BASE[:2])
+    misses = {}
+    for box in ((0.053, 0.088, -0.75), (0.0548, 0.2248, 0.5575)):  # kept (ood trial 30) | refused (trial 16)
+        pnp_env.reset(seed=0)
+        objs = {"box": box, "object": u.placement.objects["object"]}
+        u._place_objects(Placement(objs, u.placement.look_offset, "ood"), np.random.RandomState(0))
+        ex = tasks.get_task("pnp_box").make_expert(pnp_env)
+        misses[rule({"box": box})] = max(m[1] for m in path_miss(pnp_env, ex, "flap_"))
+    assert misses[True] < IK_POS_TOL
+    assert misses[False] > 0.05

@@ -60,6 +60,10 @@ def _write(results, recs):
     (d / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
 
 
+def _all_current(task, setting, stream):
+    return "e1"  # the hand-made records' env hash is the current scene config
+
+
 def test_tables_from_hand_made_records(tmp_path):
     res = tmp_path / "results"
     recs = []
@@ -73,7 +77,7 @@ def test_tables_from_hand_made_records(tmp_path):
     # a record at the tuning seed must not enter the published tables
     recs += [_rec("act", "pnp_box", "ood", "ood", 0, True, base_seed=0)]
     _write(res, recs)
-    out = write_tables(res, base_seed=1000)
+    out = write_tables(res, base_seed=1000, current_env=_all_current)
     assert out["records"] == len(recs) and not out["problems"]
 
     rows = list(csv.DictReader(open(res / "tables" / "table2_dynamic.csv")))
@@ -97,7 +101,7 @@ def test_tables_from_hand_made_records(tmp_path):
     assert act["n"] == "0"
     # the tuning seed's tables go to their own folder and leave the published ones as they are
     before = (res / "tables" / "table1_static.csv").read_text()
-    write_tables(res, base_seed=0)
+    write_tables(res, base_seed=0, current_env=_all_current)
     assert (res / "tables" / "table1_static.csv").read_text() == before
     t1_0 = list(csv.DictReader(open(res / "tables" / "seed0" / "table1_static.csv")))
     act0 = next(r for r in t1_0 if r["method"] == "act" and r["task"] == "pnp_box" and r["setting"] == "ood")
@@ -120,6 +124,31 @@ def test_tables_from_hand_made_records(tmp_path):
     for key in ("table1_static", "table2_dynamic", "table3_clutter"):
         assert (res / "figures" / f"{key}.png").stat().st_size > 1000
         assert (res / "tables" / f"{key}.tex").read_text().count("\\\\") > 3
+
+
+def test_a_cell_prefers_the_current_scene_config_and_marks_one_recorded_on_an_earlier(tmp_path):
+    res = tmp_path / "results"
+    recs = [_rec("dp3", "pnp_box", "ood", "ood", i, i < 9, env_hash="old") for i in range(10)]  # before a region fix
+    recs += [_rec("dp3", "pnp_box", "ood", "ood", i, i < 2, env_hash="new") for i in range(4)]
+    recs += [_rec("act", "pnp_box", "ood", "ood", i, i < 5, env_hash="old") for i in range(10)]  # not re-run yet
+    _write(res, recs)
+    write_tables(res, base_seed=1000, current_env=lambda task, setting, stream: "new")
+    rows = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "table1_static.csv"))
+            if r["task"] == "pnp_box" and r["setting"] == "ood"}
+    # the 4 current records win over 10 older ones, which are left out, not merged
+    assert rows["dp3"]["n"] == "4" and rows["dp3"]["successes"] == "2" and rows["dp3"]["env_hash"] == "new"
+    assert rows["dp3"]["other_configs"] == "10" and rows["dp3"]["stale_env"] == "0"
+    # a cell with only older records is still shown, marked, with both hashes in its note
+    assert rows["act"]["n"] == "10" and rows["act"]["stale_env"] == "1"
+    md = (res / "tables" / "table1_static.md").read_text()
+    assert "50 [24, 76] n=10†" in md and "50 [15, 85] n=4*" in md
+    assert "† act pnp_box ood@ood: recorded on an earlier scene config (env old; the current code's is new)" in md
+    # the real tasks' current hashes: the recorded config of a task that changed is judged stale
+    from bench.evaluator import env_hash
+    from bench.tables import current_env_hash
+
+    assert current_env_hash("pnp_box", "ood", "ood") == env_hash("pnp_box", "ood", "ood")
+    assert current_env_hash("no_such_task", "ood", "ood") is None
 
 
 def test_methods_sharing_training_share_one_checkpoint(tmp_path, monkeypatch):

@@ -64,3 +64,33 @@ def test_ood_margin_is_measured_outside_the_id_box():
 def test_region_rejects_id_outside_workspace():
     with pytest.raises(ValueError):
         Region(nominal=(0.28, 0.0), workspace=(-0.3, 0.3, -0.3, 0.3))
+
+
+@pytest.mark.parametrize("task", ["pnp_box", "multi_pnp_box"])
+def test_box_placements_keep_the_flap_push_within_reach(task):
+    """The push path of every sampled box placement stays within FLAP_PUSH_REACH of the arm's base
+    axis; the rule refuses a box far out and turned toward +yaw (session 21: ood trial 16 at base
+    seed 1000, whose push ended 9.5 cm beyond reach) and keeps the whole ID region."""
+    from tasks.base import ROBOT_BASE
+    from tasks.box import FLAP_PUSH_REACH, BoxSpec, flap_reach
+
+    spec = tasks.get_task(task).env_cls.placement_spec
+    rule = flap_reach(BoxSpec(), ROBOT_BASE[:2])
+    base = np.asarray(ROBOT_BASE[:2])
+
+    def farthest(x, y, yaw):
+        c, s = np.cos(yaw), np.sin(yaw)
+        return max(np.hypot(*(np.array([x + c * px - s * py, y + s * px + c * py]) - base)) for px, py in rule.path)
+
+    assert not rule({"box": (0.0548, 0.2248, 0.5575)}) and farthest(0.0548, 0.2248, 0.5575) > FLAP_PUSH_REACH + 0.1
+    box = spec.regions["box"]
+    for dx in (-1, 1):
+        for dy in (-1, 1):
+            for dyaw in (-1, 1):  # the ID region's corners
+                p = (box.nominal[0] + dx * box.id_half[0], box.nominal[1] + dy * box.id_half[1], dyaw * box.id_yaw_half)
+                assert rule({"box": p}), p
+    for mode in ("ood", "workspace"):
+        rng = np.random.RandomState(3)
+        for _ in range(100):
+            x, y, yaw = sample_placement(spec, mode, rng).objects["box"]
+            assert farthest(x, y, yaw) <= FLAP_PUSH_REACH + 1e-9
