@@ -15,6 +15,7 @@ import argparse
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,6 +51,8 @@ def main() -> int:
     out_dir = ROOT / "results" / "expert" / args.method
     out_dir.mkdir(parents=True, exist_ok=True)
     cells = [tuple(c.split("@")) for c in args.cells.split(",")]
+    # The per-episode records stay out of results/runs: the expert is a reference row, not a table cell.
+    records = Path(tempfile.mkdtemp(prefix="expert_table_"))
     for task in args.task or list(tasks.TASKS):
         for setting, stream in cells:
             path = out_dir / f"{task}_{setting}@{stream}.json"
@@ -58,14 +61,15 @@ def main() -> int:
                 if old.get("git_rev") == rev and old.get("trials") == args.trials and old.get("base_seed") == args.seed:
                     continue
             cmd = [str(ROOT / ".venv/bin/bench"), "run", "--task", task, "--setting", setting, "--stream", stream,
-                   "--method", args.method, "--trials", str(args.trials), "--seed", str(args.seed), "--json"]
+                   "--method", args.method, "--trials", str(args.trials), "--seed", str(args.seed), "--json",
+                   "--results", str(records)]
             r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
             if r.returncode != 0:
                 print(f"{task} {setting}@{stream}: failed: {r.stderr.strip().splitlines()[-1:]}", flush=True)
                 continue
             summary = json.loads(r.stdout.strip().splitlines()[-1])
             summary["git_rev"] = rev
-            summary["command"] = " ".join(["bench", *cmd[1:]])
+            summary["command"] = " ".join(["bench", *cmd[1:-2]])
             write_json_atomic(path, summary)
             print(f"{task} {setting}@{stream}: {summary['successes']}/{summary['trials']} "
                   f"median steps {summary['median_steps']} failures {summary['failures']}", flush=True)
