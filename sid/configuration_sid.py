@@ -171,6 +171,10 @@ class SIDConfig:
 
     # ---------------------------------------------------------------- perception (DESIGN.md §7)
     perception: str = "noisy-oracle"
+    # The perception model's revision (sid/perception.py), in the method config so records of an
+    # earlier model get another method hash and are never merged with newer ones. 2 (session 27):
+    # the noisy oracle's visible fraction uses the current depth, not the lagged pose's.
+    perception_rev: int = 2
 
     def __post_init__(self) -> None:
         if self.term_from not in TERM_FROM:
@@ -186,7 +190,8 @@ class SIDConfig:
         d = self.to_dict()
         for k in ("alpha", "eps_field", "field_step_cap", "n_exec", "flow_steps", "eps_term", "term_from",
                   "term_patience", "gripper_band", "gripper_levels",
-                  "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "recovery_turns", "look_speed", "look_turn", "perception"):
+                  "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "recovery_turns", "look_speed", "look_turn", "perception",
+                  "perception_rev"):
             d.pop(k)
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:
             d.pop("in_hand_max_trans")

@@ -26,8 +26,8 @@ Noisy-oracle pose estimator (returns (T^c_obj or None, score)):
   current): one control step while a stage queries every step, but the first query after a stretch
   without queries sees the object, in the camera frame, where it was at the previous one (session 17:
   a one-step latency instead changed no outcome in pour_water ``dynamic``, results/sid/dynamic_split);
-- the visible fraction v = n·z² / (n_ref·z_ref²) (segment pixel count normalised by depth, against
-  the object's count at the demos' first frame); score = min(1, v);
+- the visible fraction v = n·z² / (n_ref·z_ref²) (the current segment's pixel count normalised by
+  the object's current depth z, against the object's count at the demos' first frame); score = min(1, v);
 - dropout (no pose) when v < 0.3;
 - noise: position N(0, σ_t²) per axis and a rotation of angle ~ N(0, σ_r²) about a uniform axis,
   σ_t = 3 mm, σ_r = 2° at 30 cm and full visibility, both × (z / 0.3 m) × (1 + 2·(1 − min(1, v))).
@@ -230,7 +230,11 @@ class NoisyOraclePose:
         m, rng = self.model, self.rng
         T_seen = self._last.get(key, T_true)
         self._last[key] = np.array(T_true, dtype=np.float64)
-        z = float(max(T_seen[2, 3], 0.05))
+        # visibility and noise from the segment being estimated now: its count with its own depth.
+        # Until session 27 the depth was the lagged pose's, so after a stretch without queries of the
+        # key (pnp_box's box, seen close at the flap's end, queried again from the look pose for the
+        # place) v was (z_then / z_now)² too small and the pose dropped out (0.22 for a true 0.87).
+        z = float(max(T_true[2, 3], 0.05))
         v = visible_fraction(n_points, z, n_ref, z_ref)
         score = min(1.0, v)
         if v < m.dropout_below:

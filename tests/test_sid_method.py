@@ -556,6 +556,21 @@ def test_noisy_oracle_latency_noise_and_dropout():
     assert x is None and s == pytest.approx(0.2)  # below 30 % visible: no pose
 
 
+def test_noisy_oracle_visibility_is_the_current_segments():
+    """The visible fraction pairs the current count with the current depth, not the lagged pose's:
+    a key last queried close (z 0.15) and queried again from 0.45 m with 90 % of its reference
+    pixels there keeps its pose (the lagged one), and 20 % there still drops out."""
+    close, far = _pose(p=(0, 0, 0.15)), _pose(p=(0, 0, 0.45))
+    for n, visible in ((900, True), (200, False)):
+        est = NoisyOraclePose(NoisyOracleModel(), np.random.default_rng(0))
+        est("k", close, 4000, 1000, 0.45)
+        x, s = est("k", far, n, 1000, 0.45)
+        assert s == pytest.approx(n / 1000)
+        assert (x is not None) == visible
+        if visible:
+            assert np.linalg.norm(x[:3, 3] - close[:3, 3]) < 0.02  # one query late: the close pose
+
+
 def test_policy_net_shapes_and_id_head_stop_gradient():
     net = SIDPolicyNet(2, 4, 11, (16, 32), 8, 64, 2)
     pts, mask = torch.randn(3, 20, 4), torch.ones(3, 20, dtype=torch.bool)
