@@ -11,9 +11,11 @@ Writes into ``<results>/tables/`` (Markdown, LaTeX, CSV each) and ``<results>/fi
 - ``cells``: every (method, task, setting, stream) with records, whether in a paper table or not.
 
 Records of one cell with different method-config hash, env-config hash, demo set or profile are
-never merged: the group recorded on the current code's scene config (env hash) with the most records
-is shown and the others are listed in a footnote. A cell whose records all predate the current
-scene config (a task's region or rule changed since) is still shown, marked † with both hashes.
+never merged: the group recorded on the current code's scene config (env hash) and method config
+(method hash, for a registered method) with the most records is shown and the others are listed in
+a footnote. A cell whose records all predate the current scene config (a task's region or rule
+changed since) or the current method config (e.g. SID's perception model, ``SIDConfig.perception_rev``)
+is still shown, marked † with both hashes.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ class Cell:
     records: list[dict]
     ignored: list[tuple[tuple, int]] = field(default_factory=list)  # (group key, n) of other configs
     current_env: str | None = None  # the env hash the current code gives this (task, setting, stream)
+    current_method: str | None = None  # the method hash the current code gives this method (None: not registered)
 
     @property
     def n(self) -> int:
@@ -67,9 +70,18 @@ class Cell:
         return sorted({r["git_rev"] for r in self.records})
 
     @property
-    def stale(self) -> bool:
+    def stale_env(self) -> bool:
         """Recorded on another scene config than the current code's (None: unknown task, not judged)."""
         return bool(self.records) and self.current_env is not None and self.group[1] != self.current_env
+
+    @property
+    def stale_method(self) -> bool:
+        """Recorded on another method config than the current code's (None: a plugin, not judged)."""
+        return bool(self.records) and self.current_method is not None and self.group[0] != self.current_method
+
+    @property
+    def stale(self) -> bool:
+        return self.stale_env or self.stale_method
 
 
 @cache
@@ -84,10 +96,27 @@ def current_env_hash(task: str, setting: str, stream: str) -> str | None:
         return None
 
 
+@cache
+def current_method_hash(method: str) -> str | None:
+    """The method-config hash the current code gives a registered method; None for a name it does not
+    register (a plugin's records)."""
+    from bench.contract import method_hash
+    from bench.registry import load_method, registered
+
+    if method not in registered():
+        return None
+    try:
+        return method_hash(load_method(method))
+    except KeyError:
+        return None
+
+
 def group_cells(records: list[dict], base_seed: int,
-                current_env: Callable[[str, str, str], str | None] = current_env_hash) -> dict[tuple, Cell]:
+                current_env: Callable[[str, str, str], str | None] = current_env_hash,
+                current_method: Callable[[str], str | None] = current_method_hash) -> dict[tuple, Cell]:
     """(method, task, setting, stream) → the cell's records of one config group (see module doc);
-    ``current_env(task, setting, stream)`` gives the env hash that counts as current."""
+    ``current_env(task, setting, stream)`` and ``current_method(method)`` give the env and method
+    hashes that count as current."""
     groups: dict[tuple, dict[tuple, dict]] = defaultdict(lambda: defaultdict(dict))
     for r in records:
         if r.get("base_seed") != base_seed:
@@ -97,11 +126,12 @@ def group_cells(records: list[dict], base_seed: int,
         groups[cell][g][(r["trial"], r["seed"])] = r  # a key recorded twice counts once
     out = {}
     for cell, gs in groups.items():
-        cur = current_env(*cell[1:])
-        ranked = sorted(gs.items(), key=lambda kv: (kv[0][1] == cur, len(kv[1]), max(x["finished_utc"] for x in kv[1].values())),
-                        reverse=True)
+        cur, cur_m = current_env(*cell[1:]), current_method(cell[0])
+        ranked = sorted(gs.items(), key=lambda kv: (kv[0][1] == cur, cur_m is None or kv[0][0] == cur_m, len(kv[1]),
+                                                    max(x["finished_utc"] for x in kv[1].values())), reverse=True)
         best = sorted(ranked[0][1].values(), key=lambda r: r["trial"])
-        out[cell] = Cell(*cell, records=best, ignored=[(g, len(v)) for g, v in ranked[1:]], current_env=cur)
+        out[cell] = Cell(*cell, records=best, ignored=[(g, len(v)) for g, v in ranked[1:]], current_env=cur,
+                         current_method=cur_m)
     return out
 
 
@@ -163,7 +193,7 @@ def cell_text(c: Cell | None, paper: int | None, reason: str | None, in_paper: b
 
 
 def _marks(c: Cell) -> str:
-    """``*``: records of other configs left out; ``†``: recorded on an earlier scene config."""
+    """``*``: records of other configs left out; ``†``: recorded on an earlier scene or method config."""
     return ("*" if c.ignored else "") + ("†" if c.stale else "")
 
 
@@ -171,13 +201,14 @@ def _csv_row(table: str, method: str, task: str, setting: str, stream: str, c: C
     row = {"table": table, "method": method, "task": task, "setting": setting, "stream": stream,
            "n": 0, "successes": 0, "rate": "", "wilson_lo": "", "wilson_hi": "", "paper": "" if paper is None else paper,
            "method_hash": "", "env_hash": "", "demo_set": "", "profile": "", "git_revs": "", "other_configs": 0,
-           "stale_env": ""}
+           "stale_env": "", "stale_method": ""}
     if c is not None and c.n:
         lo, hi = wilson(c.k, c.n)
         mh, eh, ds, pr = c.group
         row.update(n=c.n, successes=c.k, rate=round(c.rate, 4), wilson_lo=round(lo, 4), wilson_hi=round(hi, 4),
                    method_hash=mh, env_hash=eh, demo_set=ds, profile=pr, git_revs=" ".join(c.revisions),
-                   other_configs=sum(n for _, n in c.ignored), stale_env=int(c.stale))
+                   other_configs=sum(n for _, n in c.ignored), stale_env=int(c.stale_env),
+                   stale_method=int(c.stale_method))
     return row
 
 
@@ -188,8 +219,10 @@ def _ignored_note(c: Cell) -> str:
 
 
 def _stale_note(c: Cell) -> str:
-    return (f"† {c.method} {c.task} {c.setting}@{c.stream}: recorded on an earlier scene config (env {c.group[1]}; the "
-            f"current code's is {c.current_env}): re-run it with `bench run` to measure the current scene")
+    parts = ([f"scene config (env {c.group[1]}; the current code's is {c.current_env})"] if c.stale_env else [])
+    parts += [f"method config (method {c.group[0]}; the current code's is {c.current_method})"] if c.stale_method else []
+    return (f"† {c.method} {c.task} {c.setting}@{c.stream}: recorded on an earlier {' and '.join(parts)}: re-run it "
+            "with `bench run` to measure the current code")
 
 
 def _cell_notes(c: Cell) -> list[str]:
@@ -219,7 +252,7 @@ def paper_grid(table: PaperTable, cells: dict[tuple, Cell]) -> Grid:
     g.notes.insert(0, "Cell: success % [95 % Wilson interval] n=episodes · the paper's number (50 real-robot trials). "
                       "dynamic/clutter cells are read from the paper rule's stream: ACT, DP3, π0.5 @id, the others @workspace. "
                       "— : no records at this base seed (`bench run --task T --setting S --method M --seed SEED`). "
-                      "* : records of other configs left out; † : recorded on an earlier scene config (notes below).")
+                      "* : records of other configs left out; † : recorded on an earlier scene or method config (notes below).")
     return g
 
 
@@ -388,10 +421,11 @@ def tables_dir(results: Path, base_seed: int, kind: str = "tables") -> Path:
 
 
 def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "",
-                 current_env: Callable[[str, str, str], str | None] = current_env_hash) -> dict:
+                 current_env: Callable[[str, str, str], str | None] = current_env_hash,
+                 current_method: Callable[[str], str | None] = current_method_hash) -> dict:
     """Regenerate every table from ``results``' records; returns a summary of what was written."""
     read = read_all(results)
-    cells = group_cells(read.records, base_seed, current_env)
+    cells = group_cells(read.records, base_seed, current_env, current_method)
     seeds = sorted({r.get("base_seed") for r in read.records})
     pre = (f"Generated by `bench tables --seed {base_seed}` (code {revision or '?'}) from {sum(c.n for c in cells.values())} "
            f"records at base seed {base_seed} under {results}/runs/*/episodes.jsonl; each record names its git revision (CSV).")

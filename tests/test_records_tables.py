@@ -64,6 +64,10 @@ def _all_current(task, setting, stream):
     return "e1"  # the hand-made records' env hash is the current scene config
 
 
+def _m1_current(method):
+    return "m1"  # the hand-made records' method hash is the current method config
+
+
 def test_tables_from_hand_made_records(tmp_path):
     res = tmp_path / "results"
     recs = []
@@ -77,7 +81,7 @@ def test_tables_from_hand_made_records(tmp_path):
     # a record at the tuning seed must not enter the published tables
     recs += [_rec("act", "pnp_box", "ood", "ood", 0, True, base_seed=0)]
     _write(res, recs)
-    out = write_tables(res, base_seed=1000, current_env=_all_current)
+    out = write_tables(res, base_seed=1000, current_env=_all_current, current_method=_m1_current)
     assert out["records"] == len(recs) and not out["problems"]
 
     rows = list(csv.DictReader(open(res / "tables" / "table2_dynamic.csv")))
@@ -101,7 +105,7 @@ def test_tables_from_hand_made_records(tmp_path):
     assert act["n"] == "0"
     # the tuning seed's tables go to their own folder and leave the published ones as they are
     before = (res / "tables" / "table1_static.csv").read_text()
-    write_tables(res, base_seed=0, current_env=_all_current)
+    write_tables(res, base_seed=0, current_env=_all_current, current_method=_m1_current)
     assert (res / "tables" / "table1_static.csv").read_text() == before
     t1_0 = list(csv.DictReader(open(res / "tables" / "seed0" / "table1_static.csv")))
     act0 = next(r for r in t1_0 if r["method"] == "act" and r["task"] == "pnp_box" and r["setting"] == "ood")
@@ -132,7 +136,7 @@ def test_a_cell_prefers_the_current_scene_config_and_marks_one_recorded_on_an_ea
     recs += [_rec("dp3", "pnp_box", "ood", "ood", i, i < 2, env_hash="new") for i in range(4)]
     recs += [_rec("act", "pnp_box", "ood", "ood", i, i < 5, env_hash="old") for i in range(10)]  # not re-run yet
     _write(res, recs)
-    write_tables(res, base_seed=1000, current_env=lambda task, setting, stream: "new")
+    write_tables(res, base_seed=1000, current_env=lambda task, setting, stream: "new", current_method=_m1_current)
     rows = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "table1_static.csv"))
             if r["task"] == "pnp_box" and r["setting"] == "ood"}
     # the 4 current records win over 10 older ones, which are left out, not merged
@@ -149,6 +153,33 @@ def test_a_cell_prefers_the_current_scene_config_and_marks_one_recorded_on_an_ea
 
     assert current_env_hash("pnp_box", "ood", "ood") == env_hash("pnp_box", "ood", "ood")
     assert current_env_hash("no_such_task", "ood", "ood") is None
+
+
+def test_a_cell_prefers_the_current_method_config_and_marks_one_recorded_on_an_earlier(tmp_path):
+    res = tmp_path / "results"
+    recs = [_rec("sid-closed", "pnp_box", "ood", "ood", i, i < 9, method_hash="old") for i in range(10)]  # before a fix
+    recs += [_rec("sid-closed", "pnp_box", "ood", "ood", i, i < 3, method_hash="new") for i in range(4)]
+    recs += [_rec("sid-open", "pnp_box", "ood", "ood", i, i < 5, method_hash="old") for i in range(10)]  # not re-run
+    recs += [_rec("my-plugin", "pnp_box", "ood", "ood", i, i < 5, method_hash="x") for i in range(10)]  # not judged
+    _write(res, recs)
+    write_tables(res, base_seed=1000, current_env=_all_current,
+                 current_method=lambda m: {"sid-closed": "new", "sid-open": "new"}.get(m))
+    rows = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "table1_static.csv"))
+            if r["task"] == "pnp_box" and r["setting"] == "ood"}
+    assert rows["sid-closed"]["n"] == "4" and rows["sid-closed"]["successes"] == "3"
+    assert rows["sid-closed"]["other_configs"] == "10" and rows["sid-closed"]["stale_method"] == "0"
+    assert rows["sid-open"]["n"] == "10" and rows["sid-open"]["stale_method"] == "1" and rows["sid-open"]["stale_env"] == "0"
+    assert rows["my-plugin"]["stale_method"] == "0"
+    md = (res / "tables" / "table1_static.md").read_text()
+    assert "† sid-open pnp_box ood@ood: recorded on an earlier method config (method old; the current code's is new)" in md
+    assert "my-plugin pnp_box ood@ood: recorded" not in md
+    # the real registry: a registered method's current hash, None for a name it does not know
+    from bench.contract import method_hash
+    from bench.registry import load_method
+    from bench.tables import current_method_hash
+
+    assert current_method_hash("sid-closed") == method_hash(load_method("sid-closed"))
+    assert current_method_hash("no-such-method") is None
 
 
 def test_methods_sharing_training_share_one_checkpoint(tmp_path, monkeypatch):
