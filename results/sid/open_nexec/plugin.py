@@ -5,7 +5,7 @@ Why: the pnp_box ood trace (seed 0, index 6) shows the policy's descent to the f
 each chunk gives the policy more looks at the exact point cloud on the way down.
 """
 
-from sid.method import SIDClosed, SIDOpen
+from sid.method import SIDOpen
 
 
 class SIDOpenExec4(SIDOpen):
@@ -13,8 +13,3 @@ class SIDOpenExec4(SIDOpen):
     description = "sid-open with n_exec 4 (experiment)"
     overrides = {**SIDOpen.overrides, "n_exec": 4}
 
-
-class SIDClosedExec4(SIDClosed):
-    name = "sid-closed-nexec4"
-    description = "sid-closed with n_exec 4 (experiment)"
-    overrides = {**SIDClosed.overrides, "n_exec": 4}
