@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/sid_trace.py --task pnp_box --setting ood --index 0 [--seed 0]
                                           [--method sid-closed] [--stream workspace] [--profile paper]
-                                          [--corruption-probe N]
+                                          [--corruption-probe N] [--episode-seed S]
 
 Runs episode ``index`` of (task, setting, stream — default the method's first —, base seed) exactly as ``bench run``
 does (same episode seed, same checkpoint: it must exist or it is trained first) and prints one line
@@ -11,7 +11,12 @@ mode, p_ID, the env's stage flags, the TCP position, the joint positions of the 
 objects, the executed part of the chunk's termination and gripper dimensions, and the ground-truth
 distance (σ units) from the stage target's object-in-camera pose to its nearest demo approach state:
 how far from the demos the policy was asked to act. Ends with the controller's stats (routes, field
-calls, handovers). With ``--corruption-probe N`` each p_ID line also gives the median p_ID of the
+calls, handovers). At each grasp (the step its object first counts as grasped) a ``contact`` line
+gives, one step before, the object's origin in the TCP frame minus the demos' at their own contact
+(mm) and the turn between them (a rotation vector in the TCP frame, degrees); before it, each query
+line gives the same against the demos' contact ("pre-grasp"), and once held, the in-hand pose against
+the demos' settled one. ``--episode-seed S`` resets to seed S instead (a demo's own scene: the seeds
+are in its trajectory.json). With ``--corruption-probe N`` each p_ID line also gives the median p_ID of the
 same observation under each part of the segmentation-corruption model alone (clean, erosion,
 fragment, stray, all), N draws each from the probe's own generators: which part the ID head rejects
 (session 19: the stray points in pnp_box ``dynamic``). A debugging tool: it reads privileged state
@@ -56,6 +61,8 @@ def main() -> int:
     ap.add_argument("--stream", default=None, help="episode stream (dynamic/clutter: id or workspace); "
                                                    "default the method's first")
     ap.add_argument("--profile", default="paper")
+    ap.add_argument("--episode-seed", type=int, default=None,
+                    help="reset to this episode seed instead of the evaluator's (e.g. a demo's, from its trajectory.json)")
     ap.add_argument("--corruption-probe", type=int, metavar="N", default=0,
                     help="at each p_ID query also print p_ID under each corruption part alone (N draws each)")
     ap.add_argument("--in-hand-spread", type=int, metavar="N", default=0,
@@ -74,7 +81,7 @@ def main() -> int:
     if stream not in streams:
         print(f"error: {args.method} is evaluated on {', '.join(streams)} in {args.setting}, not {stream!r}", file=sys.stderr)
         return 2
-    seed = episode_seed(args.task, args.setting, stream, args.index, args.seed)
+    seed = args.episode_seed if args.episode_seed is not None else episode_seed(args.task, args.setting, stream, args.index, args.seed)
     job = Job(method.spec, args.task, args.setting, stream, args.index, seed, get_profile(args.profile),
               demo_set_id(args.task, method.demos.placement, method.demos.n, DEMO_SEED))
     _, policy, _ = trained_policy(job)
@@ -104,11 +111,20 @@ def main() -> int:
         return last["p_id"]
 
     ctrl.policy_fn, ctrl.id_fn = traced_chunk, traced_id
-    demo_hold, X_stage = demo_reference_poses(job.demo_set, args.task, list(u.object_keys), list(meta["stage_keys"]))
+    demo_hold, demo_contact, X_stage = demo_reference_poses(job.demo_set, args.task, list(u.object_keys), list(meta["stage_keys"]))
     print(f"{args.method} {args.task} {args.setting}@{stream} index {args.index} seed {seed} (base {args.seed})")
     arts = {k: a for k, a in u.scene.articulations.items() if a is not u.agent.robot}
-    prev = None
+    prev, before_contact = None, {}
     for t in range(u.max_steps):
+        for key in demo_contact:  # each grasp at its contact: the fingers' pose against the demos'
+            T = inv(u.tcp_pose()) @ u.object_pose(key)
+            if not u.is_grasped(key):
+                before_contact[key] = T
+            elif key in before_contact:
+                B = before_contact.pop(key)
+                print(f"{t:4d} contact {key}: one step before, {key}'s origin in the TCP frame minus the demos' (mm) "
+                      + " ".join(f"{np.round(1000 * (B[:3, 3] - D[:3, 3]), 1).tolist()} turn {turn_in_tcp(D, B)}°"
+                                 for D in demo_contact[key]), flush=True)
         obs = observe(env, raw)
         last["obs"] = obs
         out = ctrl.act(obs)
@@ -135,10 +151,15 @@ def main() -> int:
                 j, d = nearest(x, X_stage[s], cfg.sigma_p, cfg.sigma_r, meta["symmetries"][s])
                 line += f" d(x, stage) {d:.2f}σ ({X_stage[s + len(X_stage) // 2][j]} to its end)"
                 held = [k for k in u.object_keys if u.is_grasped(k)]
+                key = meta["stage_keys"][s]
+                if not held and key in demo_contact:  # before the grasp: the fingers against the demos' at contact
+                    T = inv(u.tcp_pose()) @ u.object_pose(key)
+                    line += f" pre-grasp {key}'s origin in the TCP frame minus the demos' at contact (mm) " + " ".join(
+                        f"{np.round(1000 * (T[:3, 3] - D[:3, 3])).tolist()} turn {turn_in_tcp(D, T)}°" for D in demo_contact[key])
                 if held and held[0] in demo_hold:  # the grasp against the demos' (what the policy saw in hand)
                     T = inv(u.tcp_pose()) @ u.object_pose(held[0])
                     line += f" in-hand {held[0]} vs demos " + " ".join(
-                        "{:.0f}mm/{:.0f}°".format(*pose_gap(D, T)) for D in demo_hold[held[0]])
+                        "{:.0f}mm/{:.0f}° (TCP-frame axis·angle {})".format(*pose_gap(D, T), turn_in_tcp(D, T)) for D in demo_hold[held[0]])
             print(line, flush=True)
         prev = state
         if out["terminate"] or bool(info["success"][0]):
@@ -198,9 +219,18 @@ def pose_gap(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
     return 1000 * float(np.linalg.norm(B[:3, 3] - A[:3, 3])), float(np.degrees(rotation_angle(A[:3, :3].T @ B[:3, :3])))
 
 
-def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict]:
+def turn_in_tcp(A: np.ndarray, B: np.ndarray) -> list[float]:
+    """The rotation from in-hand pose A to in-hand pose B (both T^tcp_obj) as a rotation vector in the
+    TCP frame, degrees: which way the held object sits turned in the fingers."""
+    from tasks.geometry import so3_log
+
+    return np.round(np.degrees(so3_log(B[:3, :3] @ A[:3, :3].T)), 1).tolist()
+
+
+def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict, dict]:
     """From the demos the method trained on: per grasped key, each demo's in-hand pose T^ee_obj (T^ee_c ·
-    T^c_obj) 10 steps into its held frames (settled, before any release); per stage s, T^c_obj of its
+    T^c_obj) 10 steps into its held frames (settled, before any release) and one step before its first
+    held frame (contact); per stage s, T^c_obj of its
     target over the whole stage (approach and execution: the policy's segment), all demos stacked, and
     under key s + n_stages each pose's step counted from its stage's last step."""
     import h5py
@@ -209,6 +239,7 @@ def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: 
     from bench.demos import demo_root
 
     hold: dict[str, list[np.ndarray]] = {}
+    contact: dict[str, list[np.ndarray]] = {}
     stage: dict[int, list] = {}
     n = len(stage_keys)
     with h5py.File(demo_root() / task / demo_set / "trajectory.h5", "r") as f:
@@ -219,6 +250,7 @@ def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: 
             for h in sorted(set(held.tolist()) - {-1}):
                 key = labels[h]
                 t = np.flatnonzero(held == h)
+                contact.setdefault(key, []).append(T_ee_c @ oic[max(t[0] - 1, 0), keys.index(key)])  # one step before
                 t = t[min(10, len(t) // 4)]  # settled in the fingers, before any release
                 hold.setdefault(key, []).append(T_ee_c @ oic[t, keys.index(key)])  # T_ee_c: one per demo
             ends = np.flatnonzero(g["terminate"][:])
@@ -226,7 +258,7 @@ def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: 
                 a = 0 if s == 0 else int(ends[s - 1]) + 1
                 stage.setdefault(s, []).append(oic[a : ends[s] + 1, keys.index(key)])
                 stage.setdefault(s + n, []).append(np.arange(a, ends[s] + 1) - ends[s])
-    return hold, {k: np.concatenate(v) for k, v in stage.items()}
+    return hold, contact, {k: np.concatenate(v) for k, v in stage.items()}
 
 
 def in_hand_spread(task: str, n: int) -> int:
@@ -243,7 +275,7 @@ def in_hand_spread(task: str, n: int) -> int:
     env = gym.make(tasks.get_task(task).env_id)
     keys = list(env.unwrapped.object_keys)
     env.close()
-    hold, _ = demo_reference_poses(demos.id, task, keys, [])
+    hold, _, _ = demo_reference_poses(demos.id, task, keys, [])
     for key, Ts in hold.items():
         dp, dr = np.array([pose_gap(Ts[0], T) for T in Ts]).T
         print(f"{task} {key}: {len(Ts)} demos, in-hand pose vs demo 0: position median {np.median(dp):.1f} / "
