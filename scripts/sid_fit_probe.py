@@ -42,11 +42,10 @@ def chunk_error(model, cfg, b: dict, sel: np.ndarray, g: torch.Generator, pts=No
     return 1000 * (a[:, :k, :3].sum(1) - b["action"][sel][:, :k, :3].sum(1))
 
 
-def live_hand_layout(frames, rows: np.ndarray, pts: np.ndarray, counts: list, grasped: list, grip_label: int,
-                     nt: int, nh: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    pts = pts.copy()
-    mask = np.zeros(pts.shape[:2], bool)
-    mask[:, :nt] = pts[:, :nt, 3] > 0
+def live_hand_layout(frames, rows: np.ndarray, pts: np.ndarray, mask: np.ndarray, counts: list, grasped: list,
+                     grip_label: int, nt: int, nh: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The batch's points with the hand part redrawn as ``sid.data.policy_input`` draws it live."""
+    pts, mask = pts.copy(), mask.copy()
     P = frames.hand.shape[2]
     for i, r in enumerate(rows):
         d, t = frames.segments[frames.seg[r]].demo, frames.t[r]
@@ -114,8 +113,8 @@ def main() -> int:
             if not sel.any():
                 continue
             errs.append(chunk_error(model, cfg, b, sel, g))
-            pts, mask = live_hand_layout(frames, rows[sel], b["points"][sel], counts, grasped, labels.index("gripper"),
-                                         nt, nh, rng)
+            pts, mask = live_hand_layout(frames, rows[sel], b["points"][sel], b["mask"][sel], counts, grasped,
+                                         labels.index("gripper"), nt, nh, rng)
             live.append(chunk_error(model, cfg, b, sel, g, pts, mask))
             motion.append(1000 * b["action"][sel][:, : cfg.n_exec, :3].sum(1))
         if not errs:
