@@ -123,8 +123,7 @@ def main() -> int:
             elif key in before_contact:
                 B = before_contact.pop(key)
                 print(f"{t:4d} contact {key}: one step before, {key}'s origin in the TCP frame minus the demos' (mm) "
-                      + " ".join(f"{np.round(1000 * (B[:3, 3] - D[:3, 3]), 1).tolist()} turn {turn_in_tcp(D, B)}°"
-                                 for D in demo_contact[key]), flush=True)
+                      + offsets(B, demo_contact[key]), flush=True)
         obs = observe(env, raw)
         last["obs"] = obs
         out = ctrl.act(obs)
@@ -154,8 +153,7 @@ def main() -> int:
                 key = meta["stage_keys"][s]
                 if not held and key in demo_contact:  # before the grasp: the fingers against the demos' at contact
                     T = inv(u.tcp_pose()) @ u.object_pose(key)
-                    line += f" pre-grasp {key}'s origin in the TCP frame minus the demos' at contact (mm) " + " ".join(
-                        f"{np.round(1000 * (T[:3, 3] - D[:3, 3])).tolist()} turn {turn_in_tcp(D, T)}°" for D in demo_contact[key])
+                    line += f" pre-grasp {key}'s origin in the TCP frame minus the demos' at contact (mm) " + offsets(T, demo_contact[key])
                 if held and held[0] in demo_hold:  # the grasp against the demos' (what the policy saw in hand)
                     T = inv(u.tcp_pose()) @ u.object_pose(held[0])
                     line += f" in-hand {held[0]} vs demos " + " ".join(
@@ -225,6 +223,11 @@ def turn_in_tcp(A: np.ndarray, B: np.ndarray) -> list[float]:
     from tasks.geometry import so3_log
 
     return np.round(np.degrees(so3_log(B[:3, :3] @ A[:3, :3].T)), 1).tolist()
+
+
+def offsets(T: np.ndarray, refs: list[np.ndarray]) -> str:
+    """An in-hand pose T (T^tcp_obj) against each reference: position difference (mm) and turn."""
+    return " ".join(f"{np.round(1000 * (T[:3, 3] - D[:3, 3]), 1).tolist()} turn {turn_in_tcp(D, T)}°" for D in refs)
 
 
 def demo_reference_poses(demo_set: str, task: str, keys: list[str], stage_keys: list[str]) -> tuple[dict, dict, dict]:
