@@ -94,8 +94,8 @@ def main() -> int:
     g = torch.Generator().manual_seed(args.seed)
     torch.set_num_threads(1)
     with h5py.File(h5_path, "r") as f:
-        counts = [f[n]["sid_bench/wrist/count"][:] for n in trajectory_names(f)]
-        grasped = [f[n]["sid_bench/wrist/grasped"][:] for n in trajectory_names(f)]
+        wrist = [f[n]["sid_bench/wrist"] for n in trajectory_names(f)]
+        counts, grasped = [w["count"][:] for w in wrist], [w["grasped"][:] for w in wrist]
     labels = frames.labels
     nt, nh = cfg.n_target_points, cfg.n_hand_points
     print(f"{args.task} stage {args.stage} ({'held' if args.held else 'before the grasp'}), checkpoint on {demo_set}, "
