@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/sid_fit_probe.py --task hang_cup [--stage 0] [--profile paper]
 
-Loads the cached checkpoint of ``sid-closed`` for the task's 2-demo set (``bench train --method
+Loads the cached checkpoint of ``--method`` (default ``sid-closed``) for the task's 2-demo set (``bench train --method
 sid-closed --task T`` first), draws training batches from the same :class:`sid.data.Augmenter` the
 training used — the demos' own frames (no camera perturbation) and augmented ones — keeps the frames
 of ``--stage`` with no object in the hand and before the stage's grasp (``--held``: those with an
@@ -10,6 +10,11 @@ object in the hand instead), samples the
 policy's chunk for each and prints the mean and spread of (sampled − target) translation summed over
 the executed steps (``n_exec``), per axis of the EE frame, in mm. A bias here would be the fit's;
 none here and a bias in rollouts (``scripts/sid_trace.py``'s contact lines) points at the rollout.
+On the augmented frames also the *correction gain*, per phase (steps before the stage's reach end)
+and EE axis: the augmented target minus the demo's own chunk at that frame is the correction the
+label asks for, the sampled chunk minus the demo's what the policy commands; the gain is the
+least-squares slope of the second on the first (1: the policy asks for the whole correction, 0: it
+replays the demo's motion whatever the offset).
 Also the same with the hand points laid out as the live ``sid.data.policy_input`` does (2·n_hand
 drawn from gripper ∪ held object in proportion to their pixel counts) instead of the training layout
 (n_hand of each). Reads no evaluation seed; all draws from ``--seed``.
@@ -40,6 +45,32 @@ def chunk_error(model, cfg, b: dict, sel: np.ndarray, g: torch.Generator, pts=No
     a = model.norm.unnormalize("action", a).numpy()
     k = cfg.n_exec
     return 1000 * (a[:, :k, :3].sum(1) - b["action"][sel][:, :k, :3].sum(1))
+
+
+def demo_motion(frames, aug, rows: np.ndarray, k: int) -> np.ndarray:
+    """(n, 3) the demo's own chunk translation at frames ``rows`` (no perturbation), summed over k steps, mm."""
+    out = np.zeros((len(rows), 3))
+    for i, r in enumerate(rows):
+        d = frames.segments[frames.seg[r]].demo
+        out[i] = frames.actions[d][aug.chunk_t[r, :k]][:, :3, 3].sum(0)
+    return 1000 * out
+
+
+PHASE_BINS = ((-1000, -24), (-24, -16), (-16, -8), (-8, 1), (1, 1000))  # steps relative to the reach end
+
+
+def print_gains(corr: np.ndarray, err: np.ndarray, phase: np.ndarray) -> None:
+    """The correction gain (module docstring) per phase bin: slope of commanded on asked correction."""
+    pred = corr + err
+    for lo, hi in PHASE_BINS:
+        m = (phase >= lo) & (phase < hi)
+        if m.sum() < 10:
+            continue
+        c, p = corr[m].astype(np.float64), pred[m].astype(np.float64)
+        gain = (p * c).sum(0) / np.maximum((c * c).sum(0), 1e-9)
+        where = f"[{lo}, {hi})" if lo > -1000 and hi < 1000 else (f"< {hi}" if lo == -1000 else f">= {lo}")
+        print(f"  gain, steps to reach end {where:10s} n {int(m.sum()):4d}  asked |c| {np.round(np.abs(c).mean(0), 1).tolist()} mm"
+              f"  gain {np.round(gain, 2).tolist()}")
 
 
 def live_hand_layout(frames, rows: np.ndarray, pts: np.ndarray, mask: np.ndarray, counts: list, grasped: list,
@@ -75,6 +106,7 @@ def main() -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--task", required=True)
+    ap.add_argument("--method", default="sid-closed", help="a SID method (registered name or module:Class)")
     ap.add_argument("--stage", type=int, default=0)
     ap.add_argument("--held", action="store_true", help="the stage's frames with an object in the hand")
     ap.add_argument("--profile", default="paper")
@@ -82,7 +114,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
-    method = load_method("sid-closed")
+    method = load_method(args.method)
     demo_set = demo_set_id(args.task, method.demos.placement, method.demos.n, DEMO_SEED)
     job = Job(method.spec, args.task, "id", "id", 0, 0, get_profile(args.profile), demo_set)
     _, policy, _ = trained_policy(job)
@@ -104,7 +136,7 @@ def main() -> int:
         aug = Augmenter(frames, cfg, np.asarray(cam["K"]), cam["size"], cam["near"], cam["far"], rng)
         if kind == "demo frames":
             aug.xi[:] = 0  # every trajectory is the demo itself
-        errs, live, motion = [], [], []
+        errs, live, motion, corr, phase = [], [], [], [], []
         for _ in range(args.batches):
             b = aug.id_batch(cfg.batch)
             rows = b["rows"]
@@ -117,6 +149,8 @@ def main() -> int:
                                          labels.index("gripper"), nt, nh, rng)
             live.append(chunk_error(model, cfg, b, sel, g, pts, mask))
             motion.append(1000 * b["action"][sel][:, : cfg.n_exec, :3].sum(1))
+            corr.append(1000 * b["action"][sel][:, : cfg.n_exec, :3].sum(1) - demo_motion(frames, aug, rows[sel], cfg.n_exec))
+            phase.append([frames.t[r] - frames.segments[frames.seg[r]].reach_end for r in rows[sel]])
         if not errs:
             print(f"{kind}: no frames of that kind")
             continue
@@ -126,6 +160,8 @@ def main() -> int:
                   f"  sem {np.round(e.std(0) / np.sqrt(len(e)), 2).tolist()}")
         m = np.concatenate(motion).astype(np.float64)
         print(f"{kind:12s} target motion            mean {np.round(m.mean(0), 1).tolist()}  sd {np.round(m.std(0), 1).tolist()}")
+        if kind == "augmented":
+            print_gains(np.concatenate(corr), np.concatenate(errs), np.concatenate(phase))
     return 0
 
 

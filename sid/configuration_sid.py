@@ -53,6 +53,13 @@ class SIDConfig:
     id_max_trans: float = 0.04
     id_max_rot: float = 0.26
     id_schedule: str = "cosine"
+    # κ, the fraction of a one-step change of the commanded EE target the arm realises before the next
+    # (measured-relative) target replaces it (sid/data.py). Measured on hang_cup demo 0 through the
+    # pd_ee_pose controller, a 1 cm / 5° change at one step (TCP x at rest and mid-approach, the rest
+    # mid-approach; session 32): 0.39–0.40 along each TCP axis (y reaches it over ≈ 7 steps), 0.39–0.41
+    # about each TCP axis (results/sid/hang_cup_grasp/achieved.py). 1.0 = the paper's relabelling
+    # (off: the key is then left out of the checkpoint key).
+    tracking_gain: float = 1.0
     # OOD negatives: 1.5–3 × the ID range (6–12 cm, 22–45°), per frame along whole trajectories.
     # (1.0, 3.0), negatives from the ID range's edge, was tried on hang_cup ood (seed 0, session 7):
     # 1/10, the same as (1.5, 3.0) on a retrain; not adopted.
@@ -177,6 +184,8 @@ class SIDConfig:
     perception_rev: int = 2
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.tracking_gain <= 1.0:
+            raise ValueError(f"tracking_gain {self.tracking_gain}: expected 0 < κ ≤ 1")
         if self.term_from not in TERM_FROM:
             raise ValueError(f"term_from {self.term_from!r}: expected one of {', '.join(TERM_FROM)}")
         if self.gripper_levels not in GRIPPER_LEVELS:
@@ -193,6 +202,8 @@ class SIDConfig:
                   "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "recovery_turns", "look_speed", "look_turn", "perception",
                   "perception_rev"):
             d.pop(k)
+        if d["tracking_gain"] == 1.0:
+            d.pop("tracking_gain")
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:
             d.pop("in_hand_max_trans")
             d.pop("in_hand_max_rot")

@@ -37,6 +37,16 @@ frame of the stage is then seen from the EE perturbed by Δ_j·T_aug(t), so the 
 Δ_j·T_aug(t), the held object's points by Δ_j alone (it moves with the hand under T_aug), and the
 chunk follows the demo's EE path offset by Δ_j, which carries the held object along the demo's path.
 
+Tracking gain (``SIDConfig.tracking_gain`` κ, ours; 1 = off, the paper's relabelling): the demos'
+action is measured pose → commanded target, and each step's target is relative to the pose measured
+then, so of a one-step change of the target the arm realises only κ before the next target replaces
+it (the rest is never made up). The paper's a_aug = T_aug(t)⁻¹ a_t T_aug(t+1) moves the target by the
+decay's change s(t+1) − s(t), of which a rollout then realises κ: it contracts onto the demo κ times
+as fast as the labels say and is still off at the reach end, where no label corrects it. With κ < 1
+the target carries s_cmd = s(t) + (s(t+1) − s(t))/κ instead, so that the arm, realising κ of the
+change, is at s(t+1)·ξ at the next step (exact for translations along a path of constant orientation
+under a first-order tracker; tests/test_sid_method.py).
+
 Only the target's points move (reprojection, frustum-culled); the hand's stay (but for the in-hand
 offset above). Culled points are masked out, and the encoder max-pools over valid points only, which equals resampling the
 survivors to a fixed count (a max over a set ignores duplicates).
@@ -248,12 +258,17 @@ class Augmenter:
         t0 = f.t[rows]
         # (B, H+1, 4, 4): the trajectory's ξ scaled by the decay at each chunk step, after its in-hand offset Δ
         D = _perturbation(self.delta[f.seg[rows], traj])
-        T_aug = D[:, None] @ _perturbation(decay(steps, start[:, None], rend[:, None], cfg.id_schedule)[..., None] * xi[:, None, :])
+        s = decay(steps, start[:, None], rend[:, None], cfg.id_schedule)
+        T_aug = D[:, None] @ _perturbation(s[..., None] * xi[:, None, :])
+        # the commanded target of chunk step i carries the perturbation the arm must reach at i+1; with
+        # a tracking gain κ < 1 it leads by the change the arm would otherwise miss (module docstring)
+        s_cmd = s[:, :-1] + (s[:, 1:] - s[:, :-1]) / cfg.tracking_gain
+        T_cmd = T_aug[:, 1:] if cfg.tracking_gain == 1.0 else D[:, None] @ _perturbation(s_cmd[..., None] * xi[:, None, :])
         acts = np.zeros((B, cfg.horizon, ACTION_DIM), np.float32)
         for b in range(B):
             d = segs[b].demo
             st = steps[b, :cfg.horizon]
-            a = inv(T_aug[b, :-1]) @ f.actions[d][st] @ T_aug[b, 1:]
+            a = inv(T_aug[b, :-1]) @ f.actions[d][st] @ T_cmd[b]
             k = t0[b] + np.arange(cfg.horizon)
             term = ((k >= segs[b].end) if cfg.term_target == "step" else (k == segs[b].end)).astype(np.float64)
             acts[b] = encode_actions(a, f.grip_cmd[d][st], term)

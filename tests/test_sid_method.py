@@ -104,6 +104,42 @@ def test_augmented_batch_is_action_observation_consistent():
     assert (flow_weight(torch.as_tensor(spike["pad"]), "spike")[..., TERM_DIM] == (~torch.as_tensor(spike["pad"])).float()).all()
 
 
+def _tracked_path(start: np.ndarray, labels: np.ndarray, kappa: float) -> np.ndarray:
+    """Positions of an arm that realises κ of each measured-relative target (a first-order tracker)."""
+    x, out = start.copy(), [start.copy()]
+    for a in labels:
+        x[:3, 3] += kappa * (x[:3, :3] @ a[:3])  # target = x · a, orientation constant
+        out.append(x.copy())
+    return np.stack(out)
+
+
+def test_tracking_gain_relabelling_lands_a_lagging_arm_on_the_augmented_path():
+    """With κ the labels are commands for an arm that realises κ of a target change a step: tracked
+    from the perturbed state they follow ee(t+i)·T_aug(t+i); the paper's relabelling (κ = 1) lags."""
+    kappa, T = 0.4, 30
+    R = so3_exp([np.pi, 0.0, 0.0])
+    ee = [_pose(R, (0.3, 0.0, 0.4))]
+    cmd = [_pose(R, (0.3 + 0.004 * t, 0.01 * np.sin(t / 5), 0.4 - 0.006 * t)) for t in range(1, T + 1)]
+    for t in range(T - 1):  # the demo itself was tracked by the same arm
+        ee.append(_pose(R, ee[-1][:3, 3] + kappa * (cmd[t][:3, 3] - ee[-1][:3, 3])))
+    ee = np.stack(ee)
+    frames, _, T_ee_c, _ = _synthetic_frames(T)
+    frames.ee[0], frames.actions[0] = ee, inv(ee) @ np.stack(cmd[:T])
+    cfg = replace(SIDConfig(), horizon=6, n_target_points=8, n_hand_points=4, id_max_rot=0.0)
+    errs = {}
+    for k in (kappa, 1.0):
+        b = Augmenter(frames, replace(cfg, tracking_gain=k), K, 384, 0.01, 4.0, np.random.default_rng(5)).id_batch(64)
+        err = []
+        for i, t in enumerate(b["rows"]):
+            n = min(cfg.horizon, frames.segments[0].end - t)
+            x = _tracked_path(ee[t] @ b["T_aug"][i, 0], b["action"][i, :n, :3].astype(np.float64), kappa)[:, :3, 3]
+            want = np.stack([(ee[t + j] @ b["T_aug"][i, j])[:3, 3] for j in range(n + 1)])
+            err.append(np.abs(x - want).max())
+        errs[k] = max(err)
+    assert errs[kappa] < 1e-5  # float32 labels
+    assert errs[1.0] > 1e-3  # the paper's labels, tracked by this arm, fall behind the decay
+
+
 def test_in_hand_augmentation_keeps_the_held_object_on_the_demo_path():
     frames, ee, T_ee_c, obj_w = _synthetic_frames()
     held_ee = np.array([[0.01 * i, -0.005 * i, 0.1 + 0.003 * i] for i in range(8)])  # in the EE frame
