@@ -58,8 +58,11 @@ class SIDConfig:
     # pd_ee_pose controller, a 1 cm / 5° change at one step (TCP x at rest and mid-approach, the rest
     # mid-approach; session 32): 0.39–0.40 along each TCP axis (y reaches it over ≈ 7 steps), 0.39–0.41
     # about each TCP axis (results/sid/hang_cup_grasp/achieved.py). 1.0 = the paper's relabelling
-    # (off: the key is then left out of the checkpoint key).
-    tracking_gain: float = 1.0
+    # (the key is then left out of the checkpoint key), which assumes the actions are achieved motions;
+    # ours are commanded targets. Adopted at 0.4 in session 32 on hang_cup, base seed 0, 20 paired
+    # trials (results/sid/hang_cup_grasp/README.md): sid-closed ood 6 → 13 (7 won, 0 lost), id 5 → 11
+    # (7 won, 1 lost); sid-open ood 10 → 10. Every SID checkpoint before it was trained with 1.0.
+    tracking_gain: float = 0.4
     # OOD negatives: 1.5–3 × the ID range (6–12 cm, 22–45°), per frame along whole trajectories.
     # (1.0, 3.0), negatives from the ID range's edge, was tried on hang_cup ood (seed 0, session 7):
     # 1/10, the same as (1.5, 3.0) on a retrain; not adopted.

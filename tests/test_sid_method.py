@@ -63,8 +63,10 @@ def _synthetic_frames(T: int = 30) -> tuple[Frames, np.ndarray, np.ndarray, np.n
 
 
 def test_augmented_batch_is_action_observation_consistent():
+    """On paper, with the paper's relabelling (κ = 1; with κ < 1 the consistency holds through a
+    tracking arm: the next test)."""
     frames, ee, T_ee_c, obj_w = _synthetic_frames()
-    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4)
+    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4, tracking_gain=1.0)
     aug = Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(1))
     b = aug.id_batch(64)
     for i, t in enumerate(b["rows"]):
@@ -149,7 +151,8 @@ def test_in_hand_augmentation_keeps_the_held_object_on_the_demo_path():
     frames.grip_cmd[0][:] = -1.0
     frames.close[:] = -1
     assert held_at_start(frames).tolist() == [True]
-    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4, in_hand_max_trans=0.02, in_hand_max_rot=0.35)
+    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4, in_hand_max_trans=0.02, in_hand_max_rot=0.35,
+                  tracking_gain=1.0)  # composed on paper: the paper's relabelling
     b = Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(3)).id_batch(64)
     D = b["T_in_hand"]
     offset = np.array([perturbation_magnitude(d, cfg.in_hand_max_trans, cfg.in_hand_max_rot) for d in D])
