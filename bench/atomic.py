@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -35,3 +37,33 @@ def write_text_atomic(path: str | Path, text: str) -> None:
 def write_json_atomic(path: str | Path, obj, indent: int | None = 1) -> None:
     """JSON with ``default=str`` (paths, numpy scalars' reprs) so a record never fails to serialise."""
     write_text_atomic(path, json.dumps(obj, indent=indent, default=str))
+
+
+_TMP_PID = re.compile(r"\.tmp-(?:[0-9a-f]+-)?(\d+)(?:\.[A-Za-z0-9]+)?$")
+
+
+def sweep_dead_tmp(root: str | Path) -> list[Path]:
+    """Remove the temp files of :func:`atomic_path` and the temp directories of a demo recording
+    (``.tmp-<set id>-<pid>``) under ``root`` whose process is gone: a run killed by a signal never
+    reaches its cleanup. Those of live processes stay. Returns what was removed."""
+    removed = []
+    for p in sorted(Path(root).rglob("*.tmp-*")):
+        m = _TMP_PID.search(p.name)
+        if m is None or _pid_alive(int(m.group(1))) or not (p.exists() or p.is_symlink()):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+        removed.append(p)
+    return removed
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True

@@ -388,9 +388,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _sweep_cache() -> None:
+    """What killed runs left half-written in the cache (``bench.atomic.sweep_dead_tmp``)."""
+    from bench.atomic import sweep_dead_tmp
+    from bench.contract import cache_dir
+
+    root = cache_dir()
+    if root.is_dir():
+        for p in sweep_dead_tmp(root):
+            print(f"bench: removed {p}, left by a killed run", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _quiet_maniskill()
+    _sweep_cache()
     try:
         return args.func(args)
     except UsageError as e:

@@ -409,28 +409,6 @@ def _merge_worker_files(tmp: Path, kept: list[dict]) -> None:
         shutil.rmtree(src, ignore_errors=True)
 
 
-def sweep_stale_tmp(task_dir: Path, sid: str) -> list[Path]:
-    """Remove ``.tmp-<sid>-<pid>`` directories of recordings whose process is gone (a recording killed by
-    a signal never reaches its cleanup); those of live processes stay. Returns the removed paths."""
-    removed = []
-    for d in task_dir.glob(f".tmp-{sid}-*"):
-        pid = d.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and not _pid_alive(int(pid)):
-            shutil.rmtree(d, ignore_errors=True)
-            removed.append(d)
-    return removed
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, progress=None, force: bool = False,
                     workers: int = 1) -> DemoSet:
     """Record ``n`` successful expert episodes (failures retried with the next seed), or return the
@@ -448,7 +426,6 @@ def record_demo_set(task: str, n: int, placement: str = "id", seed: int = 0, pro
     final = demo_root() / task / sid
     if (final / "meta.json").exists() and not force:
         return DemoSet(sid, task, final)
-    sweep_stale_tmp(demo_root() / task, sid)
     tmp = demo_root() / task / f".tmp-{sid}-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

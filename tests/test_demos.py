@@ -15,15 +15,7 @@ from scipy.spatial import cKDTree
 
 from bench import demos
 from bench.dataset import DemoWindows
-from bench.demos import (
-    SUCCESS_HOLD_STEPS,
-    DemoError,
-    check_demo_file,
-    demo_env,
-    execute_relative,
-    record_demo_set,
-    sweep_stale_tmp,
-)
+from bench.demos import SUCCESS_HOLD_STEPS, DemoError, check_demo_file, demo_env, execute_relative, record_demo_set
 from tasks.geometry import ee_pose_action, inv, pose_to_matrix
 
 
@@ -239,14 +231,3 @@ def test_a_task_demo_id_hashes_its_own_scene_and_what_it_imports():
             "tasks/perception.py"} <= set(hang)
     assert "tasks/pnp_box.py" not in hang and "tasks/pour_water.py" not in hang
     assert "tasks/pnp_box.py" in demo_code_paths("multi_pnp_box")  # it builds on pnp_box's phases
-
-
-def test_a_killed_recordings_temp_dir_is_swept_and_a_live_ones_kept(tmp_path):
-    done = subprocess.Popen([sys.executable, "-c", "pass"])
-    done.wait()  # a pid whose process is gone
-    dead, live = tmp_path / f".tmp-abc-{done.pid}", tmp_path / f".tmp-abc-{os.getpid()}"
-    other = tmp_path / f".tmp-xyz-{done.pid}"  # another set's: not this recording's business
-    for d in (dead, live, other):
-        (d / "w0").mkdir(parents=True)
-    assert sweep_stale_tmp(tmp_path, "abc") == [dead]
-    assert not dead.exists() and live.exists() and other.exists()
