@@ -157,6 +157,12 @@ class SIDConfig:
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
+    # Closed loop only (ours, not in Alg. 2; off = the paper): a stage's first decision slides with
+    # the field whatever p_ID says, as the open loop always does, and p_ID routes from the stage's
+    # first policy chunk on. Why: hang_cup `id`, seed 0, the closed loop skipped the field at the look
+    # pose (p_ID > ε_ID) in the episodes it lost and the open loop won (results/sid/eps_id/README.md).
+    # Left out of to_dict() while off, so the method hashes of the records before it stand.
+    stage_start_field: bool = False
     # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
     # recovery_shifts[k − 1] (robot base frame, m; missing entries: T_init itself). The paper's
     # Recovery is "a predefined safe observation pose"; with the start look pose alone every
@@ -195,7 +201,10 @@ class SIDConfig:
             raise ValueError(f"gripper_levels {self.gripper_levels!r}: expected one of {', '.join(GRIPPER_LEVELS)}")
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if not d["stage_start_field"]:
+            d.pop("stage_start_field")
+        return d
 
     def train_dict(self) -> dict:
         """The part that defines training (SID-open and SID-closed share it, and one checkpoint)."""
@@ -205,6 +214,7 @@ class SIDConfig:
                   "eps_id", "eps_pose", "max_recoveries", "recovery_shifts", "recovery_turns", "look_speed", "look_turn", "perception",
                   "perception_rev"):
             d.pop(k)
+        d.pop("stage_start_field", None)
         if d["tracking_gain"] == 1.0:
             d.pop("tracking_gain")
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:

@@ -221,7 +221,9 @@ class SIDController:
             self.stats.routes["policy"] += 1
             self.mode = "policy"
             return self._query(c, width, ee)
-        p_id = self.id_fn(c, width, self.stage, self._progress(ee))
+        # SIDConfig.stage_start_field: no policy step yet in this stage → route as if OOD (slide first)
+        first = cfg.stage_start_field and not self.stage_popped
+        p_id = 0.0 if first else self.id_fn(c, width, self.stage, self._progress(ee))
         r = route(p_id, c.x is not None, c.score, c.grasped, cfg, self.stage_recoveries, self.slid)
         self.stats.routes[r] += 1
         if r == "policy":

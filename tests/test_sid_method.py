@@ -300,6 +300,28 @@ def test_closed_loop_checks_p_id_at_every_query():
     assert outs[-1]["terminate"]  # the single stage terminated: the episode ends
 
 
+def test_stage_start_field_slides_first_then_p_id_routes():
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    for on, first in ((False, "policy"), (True, "field")):
+        s = _Script(field_norms=[1.0, 0.01], p_ids=[0.9] * 20, terms=[False, True])
+        ctrl = SIDController(replace(SIDConfig(), stage_start_field=on), True, ["a", "b"], s.canon, s.field, s.policy, s.p_id)
+        for _ in range(40):
+            ctrl.act(_obs(ee))
+        kinds = [k for k, _ in s.log]
+        assert kinds[0] == first  # p_ID 0.9 > ε_ID: Alg. 2 runs the policy; stage_start_field slides first
+        if on:
+            assert kinds[:3] == ["field", "field", "policy"] and ("field", 1) in s.log  # each stage slides first
+            assert kinds.count("field") == 3  # ... then p_ID (0.9) keeps the policy: no re-entry mid-stage
+        else:
+            assert "field" not in kinds
+
+
+def test_stage_start_field_off_keeps_the_method_hashes():
+    assert "stage_start_field" not in SIDConfig().to_dict()
+    assert "stage_start_field" not in replace(SIDConfig(), stage_start_field=True).train_dict()
+    assert replace(SIDConfig(), stage_start_field=True).to_dict()["stage_start_field"] is True
+
+
 def _run_target_unseen(cfg: SIDConfig, steps: int) -> tuple[SIDController, list, np.ndarray, list[np.ndarray]]:
     """A closed-loop controller whose target is never seen (no pose, p_ID 0.1), driven for ``steps``
     steps with the EE following each commanded target: (controller, the script's query log, T_init,
