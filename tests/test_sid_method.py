@@ -633,6 +633,7 @@ def test_noisy_oracle_visibility_is_the_current_segments():
 
 
 def test_policy_net_shapes_and_id_head_stop_gradient():
+    torch.manual_seed(0)
     net = SIDPolicyNet(2, 4, 11, (16, 32), 8, 64, 2)
     pts, mask = torch.randn(3, 20, 4), torch.ones(3, 20, dtype=torch.bool)
     mask[0] = False  # a sample with nothing visible still gets a finite feature
@@ -647,8 +648,8 @@ def test_policy_net_shapes_and_id_head_stop_gradient():
     assert torch.equal(a, b)
     # the clip range bounds the sampled chunk (x-prediction: the last Euler step lands on D_θ)
     with torch.no_grad():
-        for p in net.velocity[-1].parameters():
-            p.mul_(0).add_(50.0)  # a denoiser that asks for huge actions
+        net.velocity[-1].weight.zero_()  # a denoiser that asks for huge actions, whatever its input
+        net.velocity[-1].bias.fill_(50.0)  # (weights of 50 made the sign depend on the random init)
     lo, hi = -torch.ones(11), torch.linspace(0.5, 2.0, 11)
     c = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(0), clip=(lo, hi))
     assert (c >= lo - 1e-5).all() and (c <= hi + 1e-5).all()
