@@ -161,6 +161,8 @@ class SIDConfig:
     # the field whatever p_ID says, as the open loop always does, and p_ID routes from the stage's
     # first policy chunk on. Why: hang_cup `id`, seed 0, the closed loop skipped the field at the look
     # pose (p_ID > ε_ID) in the episodes it lost and the open loop won (results/sid/eps_id/README.md).
+    # Seed 0, 20 paired trials, `id`: hang_cup 11 → 18 (7 won 0 lost), pnp_box 11 → 19 (9 / 1),
+    # hang_tape 20 → 20; hang_cup `ood` 13 → 10 (1 / 4, sampling chaos: the same routes). Not yet the default.
     # Left out of to_dict() while off, so the method hashes of the records before it stand.
     stage_start_field: bool = False
     # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
