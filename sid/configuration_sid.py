@@ -157,14 +157,16 @@ class SIDConfig:
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
     max_recoveries: int = 3  # per stage (DESIGN.md §7)
-    # Closed loop only (ours, not in Alg. 2; off = the paper): a stage's first decision slides with
+    # Closed loop only (ours, not in Alg. 2; False = the paper): a stage's first decision slides with
     # the field whatever p_ID says, as the open loop always does, and p_ID routes from the stage's
     # first policy chunk on. Why: hang_cup `id`, seed 0, the closed loop skipped the field at the look
     # pose (p_ID > ε_ID) in the episodes it lost and the open loop won (results/sid/eps_id/README.md).
     # Seed 0, 20 paired trials, `id`: hang_cup 11 → 18 (7 won 0 lost), pnp_box 11 → 19 (9 / 1),
-    # hang_tape 20 → 20; hang_cup `ood` 13 → 10 (1 / 4, sampling chaos: the same routes). Not yet the default.
-    # Left out of to_dict() while off, so the method hashes of the records before it stand.
-    stage_start_field: bool = False
+    # hang_tape 20 → 20; `ood` 42 → 41 of 60 on the same three (hang_cup 13 → 10, 1 / 4: sampling chaos,
+    # the same routes). The default since session 34 (every closed-loop variant); sid-open sets it
+    # False (it has no p_ID routing to skip), and to_dict() leaves it out while False, so sid-open's
+    # hash and the records made before it stand.
+    stage_start_field: bool = True
     # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
     # recovery_shifts[k − 1] (robot base frame, m; missing entries: T_init itself). The paper's
     # Recovery is "a predefined safe observation pose"; with the start look pose alone every

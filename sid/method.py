@@ -230,7 +230,9 @@ class SIDOpen(_SID):
     name = "sid-open"
     description = "SID open-loop (Alg. 1): motion field until converged, then the egocentric policy"
     closed = False
-    overrides = {"term_from": "first"}  # SIDConfig.term_from: the closed loop's rule, not measured open-loop
+    # SIDConfig.term_from: the closed loop's rule, not measured open-loop; SIDConfig.stage_start_field:
+    # the open loop always slides first, and False keeps it out of sid-open's hash
+    overrides = {"term_from": "first", "stage_start_field": False}
 
 
 class SIDClosed(_SID):

@@ -13,6 +13,7 @@ import torch
 
 from sid.configuration_sid import SIDConfig
 from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry, held_at_start
+from sid.method import SIDClosed, SIDOpen
 from sid.modeling_sid import SIDPolicyNet, euler_integrate
 from sid.perception import (
     Canonical,
@@ -290,7 +291,7 @@ def test_open_loop_slides_then_runs_the_policy_then_returns_between_stages():
 
 
 def test_closed_loop_checks_p_id_at_every_query():
-    cfg = SIDConfig()
+    cfg = replace(SIDConfig(), stage_start_field=False)  # Alg. 2 as the paper has it: p_ID from the first decision
     s = _Script(field_norms=[1.0, 0.01], p_ids=[0.1, 0.9, 0.9], terms=[False, False, True])
     ctrl = SIDController(cfg, True, ["a"], s.canon, s.field, s.policy, s.p_id)
     ee = _pose(p=(0.3, 0.0, 0.4))
@@ -316,10 +317,13 @@ def test_stage_start_field_slides_first_then_p_id_routes():
             assert "field" not in kinds
 
 
-def test_stage_start_field_off_keeps_the_method_hashes():
-    assert "stage_start_field" not in SIDConfig().to_dict()
-    assert "stage_start_field" not in replace(SIDConfig(), stage_start_field=True).train_dict()
-    assert replace(SIDConfig(), stage_start_field=True).to_dict()["stage_start_field"] is True
+def test_stage_start_field_is_closed_loop_only_and_keeps_checkpoints_and_open_hash():
+    off = replace(SIDConfig(), stage_start_field=False)
+    assert "stage_start_field" not in off.to_dict()  # records made before the option keep their hashes
+    assert SIDConfig().to_dict()["stage_start_field"] is True  # the closed-loop default (session 34)
+    assert SIDConfig().train_dict() == off.train_dict()  # routing only: one checkpoint for both
+    assert SIDOpen().cfg.stage_start_field is False and SIDClosed().cfg.stage_start_field is True
+    assert "stage_start_field" not in SIDOpen().config()
 
 
 def _run_target_unseen(cfg: SIDConfig, steps: int) -> tuple[SIDController, list, np.ndarray, list[np.ndarray]]:
@@ -448,7 +452,7 @@ def test_patient_termination_keeps_the_policy_on_while_the_loop_lasts():
             chunk[0, 10], chunk[1:, 10] = 0.4, 0.8
             return chunk
 
-        cfg = replace(SIDConfig(), term_from=term_from, term_patience=4)
+        cfg = replace(SIDConfig(), term_from=term_from, term_patience=4, stage_start_field=False)  # p_ID from step 0
         ctrl = SIDController(cfg, True, ["a"], s.canon, s.field, looping, s.p_id)
         outs = [ctrl.act(_obs(ee)) for _ in range(6)]
         return [k for k, _ in s.log], [o["terminate"] for o in outs], ctrl.stats
