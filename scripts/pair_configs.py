@@ -1,0 +1,71 @@
+"""Pair two method configs on the same episodes of one cell, whatever `bench tables` counts as current:
+
+    .venv/bin/python scripts/pair_configs.py --task T --setting S [--stream ST] [--seed 1000] \
+        [--profile paper] [--results results] METHOD[:HASH_PREFIX] METHOD[:HASH_PREFIX]
+
+e.g. sid-closed's records before and after a config change (`sid-closed:e0bc13 sid-closed:d0665f`), or
+sid-closed against sid-open. Prints each side's successes with a Wilson 95 % interval, the paired
+won / lost with McNemar's exact p (bench.tables.paired: same trial and seed, same env config), and how
+many paired episodes ran step for step alike (same success and length). Without a hash prefix a side
+is the method's records of the current code's method hash.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.stats import mcnemar_exact, wilson  # noqa: E402
+from bench.tables import Cell, current_env_hash, current_method_hash, paired  # noqa: E402
+
+DEFAULT_STREAM = {"id": "id", "ood": "ood"}
+
+
+def side(records: list[dict], spec: str, task: str, setting: str, stream: str) -> Cell:
+    method, _, prefix = spec.partition(":")
+    prefix = prefix or (current_method_hash(method) or "")
+    env = current_env_hash(task, setting, stream)
+    mine = [r for r in records if r["method"] == method and r["stream"] == stream
+            and r["method_hash"].startswith(prefix) and (env is None or r["env_hash"] == env)]
+    if not mine:
+        raise SystemExit(f"error: no records of {spec} in {task} {setting}@{stream} (env {env})")
+    hashes = {r["method_hash"] for r in mine}
+    if len(hashes) > 1:
+        raise SystemExit(f"error: {spec} matches method hashes {sorted(hashes)}: give a longer prefix")
+    return Cell(method, task, setting, stream, mine)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--setting", required=True)
+    ap.add_argument("--stream", default=None, help="default: id for id, ood for ood, else id")
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--profile", default="paper")
+    ap.add_argument("--results", type=Path, default=ROOT / "results")
+    ap.add_argument("a")
+    ap.add_argument("b")
+    args = ap.parse_args(argv)
+    stream = args.stream or DEFAULT_STREAM.get(args.setting, "id")
+    path = args.results / "runs" / f"{args.task}_{args.setting}_seed{args.seed}_{args.profile}" / "episodes.jsonl"
+    if not path.exists():
+        raise SystemExit(f"error: no records at {path}")
+    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    a, b = (side(records, s, args.task, args.setting, stream) for s in (args.a, args.b))
+    for spec, c in ((args.a, a), (args.b, b)):
+        lo, hi = wilson(c.k, c.n)
+        print(f"{spec} ({c.group[0]}): {c.k}/{c.n} = {100 * c.rate:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
+    won, lost, n = paired(a, b)
+    ra = {(r["trial"], r["seed"]): (r["success"], r["steps"]) for r in a.records}
+    alike = sum(ra.get((r["trial"], r["seed"])) == (r["success"], r["steps"]) for r in b.records)
+    print(f"paired {n}: {args.a} won {won}, lost {lost}, McNemar p = {mcnemar_exact(won, lost):.2g}; "
+          f"{alike} alike step for step")
+
+
+if __name__ == "__main__":
+    main()
