@@ -167,6 +167,12 @@ class SIDConfig:
     # False (it has no p_ID routing to skip), and to_dict() leaves it out while False, so sid-open's
     # hash and the records made before it stand.
     stage_start_field: bool = True
+    # Closed loop only (ours; 1 = Alg. 2): after a policy chunk, this many queries in a row with p_ID ≤
+    # ε_ID before the loop leaves the policy for the field or a Recovery; until then the policy keeps
+    # the stage. Why: hang_tape ood, seed 1000 (session 34), 16 of sid-closed's 19 failures re-entered
+    # the field 3+ times in the hang stage, and most also ran Recoveries, each a trip back to the look
+    # pose. Left out of to_dict() while 1, so no method hash changes. Not the default (seed 0 first).
+    reroute_patience: int = 1
     # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
     # recovery_shifts[k − 1] (robot base frame, m; missing entries: T_init itself). The paper's
     # Recovery is "a predefined safe observation pose"; with the start look pose alone every
@@ -197,6 +203,8 @@ class SIDConfig:
     perception_rev: int = 2
 
     def __post_init__(self) -> None:
+        if self.reroute_patience < 1:
+            raise ValueError(f"reroute_patience {self.reroute_patience}: expected ≥ 1 (1 = Alg. 2)")
         if not 0.0 < self.tracking_gain <= 1.0:
             raise ValueError(f"tracking_gain {self.tracking_gain}: expected 0 < κ ≤ 1")
         if self.term_from not in TERM_FROM:
@@ -208,6 +216,8 @@ class SIDConfig:
         d = asdict(self)
         if not d["stage_start_field"]:
             d.pop("stage_start_field")
+        if d["reroute_patience"] == 1:
+            d.pop("reroute_patience")
         return d
 
     def train_dict(self) -> dict:
@@ -219,6 +229,7 @@ class SIDConfig:
                   "perception_rev"):
             d.pop(k)
         d.pop("stage_start_field", None)
+        d.pop("reroute_patience", None)
         if d["tracking_gain"] == 1.0:
             d.pop("tracking_gain")
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:

@@ -78,6 +78,7 @@ class Stats:
     field_capped: int = 0
     stages_terminated: int = 0
     loop_holds: int = 0  # term_from="patience": decisions the one-step-from-the-end loop kept on the policy
+    patience_holds: int = 0  # SIDConfig.reroute_patience: low-p_ID decisions that kept the policy
     routes: dict = field(default_factory=lambda: {"policy": 0, "field": 0, "recovery": 0})
     # ‖f‖ (σ units) where each field call handed over to the policy, and the stage it was in: how
     # far from the demos' approach states the policy started (ε_field bounds it unless capped)
@@ -111,6 +112,8 @@ class SIDController:
         self.stage_recoveries = 0
         self.field_count = 0
         self.slid = False  # the field converged at the current state and no policy step has run since
+        self.low_run = 0  # queries in a row after a policy chunk with p_ID ≤ ε_ID (SIDConfig.reroute_patience)
+        self.chunk_done = False  # this decision follows a policy chunk run to its end (not a Recovery or a stage start)
         self.return_steps = 0
         self.term_ahead: tuple | None = None  # ((step, stage), termination the last chunk predicted there)
         self.term_loop: tuple = ((-1, -1), 0)  # "patience": ((step, stage) of the next query, such queries in a row)
@@ -155,7 +158,7 @@ class SIDController:
         self.stage += 1
         self.queue = []
         self.T_close, self.stage_popped = None, False
-        self.stage_recoveries = 0
+        self.stage_recoveries, self.low_run, self.chunk_done = 0, 0, False
         self.mode = "done" if self.stage >= len(self.keys) else "return"
 
     # ------------------------------------------------------------------ the loop
@@ -225,6 +228,14 @@ class SIDController:
         first = cfg.stage_start_field and not self.stage_popped
         p_id = 0.0 if first else self.id_fn(c, width, self.stage, self._progress(ee))
         r = route(p_id, c.x is not None, c.score, c.grasped, cfg, self.stage_recoveries, self.slid)
+        after_chunk, self.chunk_done = self.chunk_done, False
+        if r != "policy" and after_chunk:  # SIDConfig.reroute_patience: the policy keeps the stage a while
+            self.low_run += 1
+            if self.low_run < cfg.reroute_patience:
+                r = "policy"
+                self.stats.patience_holds += 1
+        if r != "policy" or p_id > cfg.eps_id:
+            self.low_run = 0
         self.stats.routes[r] += 1
         if r == "policy":
             self.mode = "policy"
@@ -273,6 +284,6 @@ class SIDController:
             self._next_stage()
             return {"action": action, "terminate": self.mode == "done"}
         if not self.queue and self.closed:
-            self.mode = "start"  # re-decide at the next query (Alg. 2 checks p_ID every query)
+            self.mode, self.chunk_done = "start", True  # re-decide at the next query (Alg. 2 checks p_ID every query)
         return {"action": action, "terminate": False}
 

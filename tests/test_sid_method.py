@@ -326,6 +326,29 @@ def test_stage_start_field_is_closed_loop_only_and_keeps_checkpoints_and_open_ha
     assert "stage_start_field" not in SIDOpen().config()
 
 
+def test_reroute_patience_keeps_the_policy_until_p_id_stays_low():
+    """One low p_ID after a chunk re-routes with Alg. 2 (patience 1); with patience 2 it takes two in a
+    row, and a high p_ID between them starts the count again."""
+    ee = _pose(p=(0.3, 0.0, 0.4))
+
+    def run(patience, p_ids):
+        s = _Script(field_norms=[0.01] * 10, p_ids=list(p_ids), terms=[])
+        cfg = replace(SIDConfig(), reroute_patience=patience, stage_start_field=False)
+        ctrl = SIDController(cfg, True, ["a"], s.canon, s.field, s.policy, s.p_id)
+        for _ in range(8 * 5):  # five chunks of n_exec = 8 steps
+            ctrl.act(_obs(ee))
+        return [k for k, _ in s.log], ctrl.stats
+
+    kinds, stats = run(1, [0.9, 0.1])
+    assert kinds[:2] == ["policy", "field"] and stats.patience_holds == 0  # Alg. 2
+    kinds, stats = run(2, [0.9, 0.1, 0.9, 0.1, 0.1])
+    assert kinds[:5] == ["policy"] * 4 + ["field"] and stats.patience_holds == 2
+    assert "reroute_patience" not in SIDConfig().to_dict()  # 1 = Alg. 2: no method hash changes
+    assert "reroute_patience" not in replace(SIDConfig(), reroute_patience=3).train_dict()  # routing only
+    with pytest.raises(ValueError, match="reroute_patience"):
+        SIDConfig(reroute_patience=0)
+
+
 def _run_target_unseen(cfg: SIDConfig, steps: int) -> tuple[SIDController, list, np.ndarray, list[np.ndarray]]:
     """A closed-loop controller whose target is never seen (no pose, p_ID 0.1), driven for ``steps``
     steps with the EE following each commanded target: (controller, the script's query log, T_init,
