@@ -1,7 +1,7 @@
 """Pair two method configs on the same episodes of one cell, whatever `bench tables` counts as current:
 
     .venv/bin/python scripts/pair_configs.py --task T --setting S [--stream ST] [--seed 1000] \
-        [--profile paper] [--results results] METHOD[:HASH_PREFIX] METHOD[:HASH_PREFIX]
+        [--profile paper] [--results results | --file RECORDS.jsonl] METHOD[:HASH_PREFIX] METHOD[:HASH_PREFIX]
 
 e.g. sid-closed's records before and after a config change (`sid-closed:e0bc13 sid-closed:d0665f`), or
 sid-closed against sid-open. Prints each side's successes with a Wilson 95 % interval, the paired
@@ -48,11 +48,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--results", type=Path, default=ROOT / "results")
+    ap.add_argument("--file", type=Path, default=None, help="an episodes.jsonl elsewhere (an experiment's copy)")
     ap.add_argument("a")
     ap.add_argument("b")
     args = ap.parse_args(argv)
     stream = args.stream or DEFAULT_STREAM.get(args.setting, "id")
-    path = args.results / "runs" / f"{args.task}_{args.setting}_seed{args.seed}_{args.profile}" / "episodes.jsonl"
+    path = args.file or args.results / "runs" / f"{args.task}_{args.setting}_seed{args.seed}_{args.profile}" / "episodes.jsonl"
     if not path.exists():
         raise SystemExit(f"error: no records at {path}")
     records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
