@@ -171,7 +171,9 @@ class SIDConfig:
     # ε_ID before the loop leaves the policy for the field or a Recovery; until then the policy keeps
     # the stage. Why: hang_tape ood, seed 1000 (session 34), 16 of sid-closed's 19 failures re-entered
     # the field 3+ times in the hang stage, and most also ran Recoveries, each a trip back to the look
-    # pose. Left out of to_dict() while 1, so no method hash changes. Not the default (seed 0 first).
+    # pose. Left out of to_dict() while 1, so no method hash changes. Seed 0, 20 paired trials, ood:
+    # hang_tape 14/20 → 14 (2), 13 (3); hang_cup 10 → 10, 10 — fewer re-entries, the timeouts become
+    # "terminated" hangs (results/sid/reroute_patience/README.md). Not adopted.
     reroute_patience: int = 1
     # Recovery k of a stage (1-based) moves to the start look pose T_init shifted by
     # recovery_shifts[k − 1] (robot base frame, m; missing entries: T_init itself). The paper's
