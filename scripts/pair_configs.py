@@ -20,10 +20,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.paper import paper_stream  # noqa: E402
 from bench.stats import mcnemar_exact, wilson  # noqa: E402
 from bench.tables import Cell, current_env_hash, current_method_hash, paired  # noqa: E402
-
-DEFAULT_STREAM = {"id": "id", "ood": "ood"}
 
 
 def side(records: list[dict], spec: str, task: str, setting: str, stream: str) -> Cell:
@@ -44,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", required=True)
     ap.add_argument("--setting", required=True)
-    ap.add_argument("--stream", default=None, help="default: id for id, ood for ood, else id")
+    ap.add_argument("--stream", default=None, help="default: the paper rule's stream for the first method (bench.paper.paper_stream)")
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--results", type=Path, default=ROOT / "results")
@@ -52,7 +51,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("a")
     ap.add_argument("b")
     args = ap.parse_args(argv)
-    stream = args.stream or DEFAULT_STREAM.get(args.setting, "id")
+    stream = args.stream or paper_stream(args.a.partition(":")[0], args.setting)
     path = args.file or args.results / "runs" / f"{args.task}_{args.setting}_seed{args.seed}_{args.profile}" / "episodes.jsonl"
     if not path.exists():
         raise SystemExit(f"error: no records at {path}")
