@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 TERM_FROM = ("first", "chunk", "ensemble", "patience")  # SIDConfig.term_from, each explained there
 GRIPPER_LEVELS = ("demos", "binary")
+FLOW_INITS = ("noise", "zero")  # SIDConfig.flow_init
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,12 @@ class SIDConfig:
     velocity_hidden: int = 512
     velocity_layers: int = 3
     flow_steps: int = 10  # Euler steps from τ = 0 to 1 at inference
+    # Where the Euler integration starts (inference only): "noise" = A⁰ ~ N(0, I), the paper's flow
+    # matching; "zero" = A⁰ = 0, the noise's mode, one deterministic chunk per observation (ours).
+    # Why try it: on hang_cup's own training frames (stage 1, mug held; session 35) the sampled chunk
+    # misses the label by 5.0 / 7.6 / 5.4 mm rms over the 8 executed steps, started from 0 by 2.6 / 5.4 /
+    # 4.9 mm; the sampling spread is 1.5–2.7 mm sd. Left out of the method hash while "noise".
+    flow_init: str = "noise"
     # The termination dimension's target: "step" = 1 from the stage's end step on, on padded chunk
     # steps too; "spike" = 1 at the end step only (sid/data.py says why it is not the default).
     term_target: str = "step"
@@ -211,6 +218,8 @@ class SIDConfig:
             raise ValueError(f"tracking_gain {self.tracking_gain}: expected 0 < κ ≤ 1")
         if self.term_from not in TERM_FROM:
             raise ValueError(f"term_from {self.term_from!r}: expected one of {', '.join(TERM_FROM)}")
+        if self.flow_init not in FLOW_INITS:
+            raise ValueError(f"flow_init {self.flow_init!r}: expected one of {', '.join(FLOW_INITS)}")
         if self.gripper_levels not in GRIPPER_LEVELS:
             raise ValueError(f"gripper_levels {self.gripper_levels!r}: expected one of {', '.join(GRIPPER_LEVELS)}")
 
@@ -220,6 +229,8 @@ class SIDConfig:
             d.pop("stage_start_field")
         if d["reroute_patience"] == 1:
             d.pop("reroute_patience")
+        if d["flow_init"] == "noise":
+            d.pop("flow_init")
         return d
 
     def train_dict(self) -> dict:
@@ -232,6 +243,7 @@ class SIDConfig:
             d.pop(k)
         d.pop("stage_start_field", None)
         d.pop("reroute_patience", None)
+        d.pop("flow_init", None)
         if d["tracking_gain"] == 1.0:
             d.pop("tracking_gain")
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:

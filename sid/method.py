@@ -177,7 +177,7 @@ class SIDPolicy:
 
     def _chunk(self, c, width: float, stage: int, progress: np.ndarray) -> np.ndarray:
         a = self.model.policy.sample(self._cond(c, width, stage, progress), self.cfg.flow_steps, generator=self.gen,
-                                     clip=self.model.clip)
+                                     clip=self.model.clip, init=self.cfg.flow_init)
         return self.model.norm.unnormalize("action", a)[0].numpy().astype(np.float64)
 
     def act(self, obs: dict) -> dict:

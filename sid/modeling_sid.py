@@ -109,9 +109,11 @@ class SIDPolicyNet(nn.Module):
 
     @torch.no_grad()
     def sample(self, cond: torch.Tensor, steps: int, generator=None,
-               clip: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
-        """Integrate dA/dτ = u_θ from A⁰ ~ N(0, I) at τ = 0 to τ = 1 with ``steps`` Euler steps."""
-        a = torch.randn((cond.shape[0], self.horizon, self.action_dim), generator=generator)
+               clip: tuple[torch.Tensor, torch.Tensor] | None = None, init: str = "noise") -> torch.Tensor:
+        """Integrate dA/dτ = u_θ from A⁰ at τ = 0 to τ = 1 with ``steps`` Euler steps; A⁰ ~ N(0, I)
+        (``init`` "noise") or A⁰ = 0, the noise's mode ("zero": no draw from ``generator``)."""
+        shape = (cond.shape[0], self.horizon, self.action_dim)
+        a = torch.zeros(shape) if init == "zero" else torch.randn(shape, generator=generator)
         return euler_integrate(lambda x, t: self.velocity_of(x, t, cond, clip), a, steps)
 
 

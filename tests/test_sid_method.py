@@ -326,6 +326,14 @@ def test_stage_start_field_is_closed_loop_only_and_keeps_checkpoints_and_open_ha
     assert "stage_start_field" not in SIDOpen().config()
 
 
+def test_flow_init_is_inference_only_and_checked():
+    zero = replace(SIDConfig(), flow_init="zero")
+    assert "flow_init" not in SIDConfig().to_dict()  # "noise" (the paper's) keeps the hashes of older records
+    assert zero.to_dict()["flow_init"] == "zero" and zero.train_dict() == SIDConfig().train_dict()
+    with pytest.raises(ValueError, match="flow_init"):
+        replace(SIDConfig(), flow_init="mean")
+
+
 def test_reroute_patience_keeps_the_policy_until_p_id_stays_low():
     """One low p_ID after a chunk re-routes with Alg. 2 (patience 1); with patience 2 it takes two in a
     row, and a high p_ID between them starts the count again."""
@@ -673,6 +681,10 @@ def test_policy_net_shapes_and_id_head_stop_gradient():
     assert a.shape == (3, 4, 11)
     b = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(0))
     assert torch.equal(a, b)
+    # init "zero" starts the integration at A⁰ = 0: the same chunk whatever the generator, and not a's
+    z1 = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(0), init="zero")
+    z2 = net.sample(cond.detach(), 3, generator=torch.Generator().manual_seed(1), init="zero")
+    assert torch.equal(z1, z2) and not torch.allclose(z1, a)
     # the clip range bounds the sampled chunk (x-prediction: the last Euler step lands on D_θ)
     with torch.no_grad():
         net.velocity[-1].weight.zero_()  # a denoiser that asks for huge actions, whatever its input
