@@ -16,7 +16,6 @@ policy decision, a failure belongs to; it tests nothing.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,8 +23,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-
-from bench.paper import paper_stream  # noqa: E402
 
 COORDS = ("x", "y", "yaw")
 
@@ -52,24 +49,14 @@ def main(argv: list[str] | None = None) -> None:
     spec.loader.exec_module(pair_configs)
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--setting", required=True)
-    ap.add_argument("--stream", default=None, help="default: the paper rule's stream (bench.paper.paper_stream)")
-    ap.add_argument("--seed", type=int, default=1000)
-    ap.add_argument("--profile", default="paper")
-    ap.add_argument("--results", type=Path, default=ROOT / "results")
-    ap.add_argument("--file", type=Path, default=None, help="an episodes.jsonl elsewhere (an experiment's copy)")
+    pair_configs.cell_arguments(ap)
     ap.add_argument("--bins", type=int, default=4)
     ap.add_argument("--list", action="store_true", help="also every episode, sorted by the first object's y")
     ap.add_argument("method")
     args = ap.parse_args(argv)
     if args.bins < 1:
         raise SystemExit(f"error: --bins {args.bins}: expected ≥ 1")
-    stream = args.stream or paper_stream(args.method.partition(":")[0], args.setting)
-    path = args.file or args.results / "runs" / f"{args.task}_{args.setting}_seed{args.seed}_{args.profile}" / "episodes.jsonl"
-    if not path.exists():
-        raise SystemExit(f"error: no records at {path}")
-    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    records, stream = pair_configs.cell_records(args, args.method)
     cell = pair_configs.side(records, args.method, args.task, args.setting, stream)
     recs = [r for r in cell.records if r.get("placement")]
     if not recs:

@@ -39,8 +39,8 @@ def side(records: list[dict], spec: str, task: str, setting: str, stream: str) -
     return Cell(method, task, setting, stream, mine)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def cell_arguments(ap: argparse.ArgumentParser) -> None:
+    """The arguments that name one cell's records (shared with scripts/failures_by_region.py)."""
     ap.add_argument("--task", required=True)
     ap.add_argument("--setting", required=True)
     ap.add_argument("--stream", default=None, help="default: the paper rule's stream for the first method (bench.paper.paper_stream)")
@@ -48,14 +48,24 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--results", type=Path, default=ROOT / "results")
     ap.add_argument("--file", type=Path, default=None, help="an episodes.jsonl elsewhere (an experiment's copy)")
-    ap.add_argument("a")
-    ap.add_argument("b")
-    args = ap.parse_args(argv)
-    stream = args.stream or paper_stream(args.a.partition(":")[0], args.setting)
+
+
+def cell_records(args: argparse.Namespace, method_spec: str) -> tuple[list[dict], str]:
+    """(every record of the cell's file, the stream): ``--stream`` or the paper rule's for ``method_spec``."""
+    stream = args.stream or paper_stream(method_spec.partition(":")[0], args.setting)
     path = args.file or args.results / "runs" / f"{args.task}_{args.setting}_seed{args.seed}_{args.profile}" / "episodes.jsonl"
     if not path.exists():
         raise SystemExit(f"error: no records at {path}")
-    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()], stream
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    cell_arguments(ap)
+    ap.add_argument("a")
+    ap.add_argument("b")
+    args = ap.parse_args(argv)
+    records, stream = cell_records(args, args.a)
     a, b = (side(records, s, args.task, args.setting, stream) for s in (args.a, args.b))
     for spec, c in ((args.a, a), (args.b, b)):
         lo, hi = wilson(c.k, c.n)
