@@ -103,7 +103,8 @@ class SIDConfig:
     # matching; "zero" = A⁰ = 0, the noise's mode, one deterministic chunk per observation (ours).
     # Why try it: on hang_cup's own training frames (stage 1, mug held; session 35) the sampled chunk
     # misses the label by 5.0 / 7.6 / 5.4 mm rms over the 8 executed steps, started from 0 by 2.6 / 5.4 /
-    # 4.9 mm; the sampling spread is 1.5–2.7 mm sd. Left out of the method hash while "noise".
+    # 4.9 mm; the sampling spread is 1.5–2.7 mm sd. Tried on hang_cup ood, base seed 0, 20 paired trials:
+    # 8/20 vs 10/20 (2 won, 4 lost; results/sid/flow_init/). Not adopted. Out of the method hash while "noise".
     flow_init: str = "noise"
     # The termination dimension's target: "step" = 1 from the stage's end step on, on padded chunk
     # steps too; "spike" = 1 at the end step only (sid/data.py says why it is not the default).
