@@ -1,0 +1,166 @@
+"""Can the arm follow the demos' object-relative path at an episode's placement? A kinematic check.
+
+    .venv/bin/python scripts/demo_reach.py --task pour_water [--setting ood] [--stream S] [--trials 50]
+                                           [--seed 1000] [--every 3] [--yaws 24]
+                                           [--method sid-closed[:hash]] [--file records.jsonl]
+
+SID's field brings the wrist camera to the demos' pose relative to the stage's object, and its
+policy then repeats the demos' egocentric motion; so at a new placement it asks the arm for the
+demos' path moved rigidly with that object. For each episode of (task, setting, stream, base seed) —
+the episode seeds ``bench run`` uses — this resets the scene and, for each stage and each of the
+method's demos, maps the demo's commanded TCP targets of the stage's policy segment (SID's own cut,
+:func:`sid.data.load_frames`: from the end of the reaching to the stage's termination, every
+``--every``-th step) through T^b_obj(new) · T^b_obj(demo at the hand-over)⁻¹, and walks them through
+the controller's own IK from the look posture (:func:`bench.reach.targets_miss`). A path is "in
+reach" when every target is within the controller's IK tolerance (the same one that logs the
+episodes' ``ik_failures``). For an object symmetric about its z axis (``symmetries`` "z") the field
+may end anywhere around it: the path is also tried turned about the object's axis by ``--yaws``
+equal steps, and the one the field would pick (the turn whose hand-over TCP orientation is nearest
+the look pose's) is reported next to the best one.
+
+It reads the object's pose at reset, so a stage's object that an earlier stage moves (a grasped
+object placed and re-grasped) is checked where it started; with ``--method`` each episode's
+outcome per stage is joined from that method's records (scripts/pair_configs.py's selection).
+Needs the method's 2-demo set in the cache (``bench demos --task T --n 2``, or any ``bench train``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def rot_z(phi: float) -> np.ndarray:
+    T = np.eye(4)
+    c, s = np.cos(phi), np.sin(phi)
+    T[:2, :2] = [[c, -s], [s, c]]
+    return T
+
+
+def demo_paths(frames, stage: int, key_index: int, every: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per demo: (T^b_obj at the stage's hand-over, the commanded TCP targets (n, 4, 4) of the stage's
+    policy segment in the robot base)."""
+    out = []
+    for seg in (s for s in frames.segments if s.stage == stage):
+        ee, rel = frames.ee[seg.demo], frames.actions[seg.demo]
+        r = seg.reach_end
+        T_obj = ee[r] @ frames.T_ee_c[seg.demo] @ frames.obj_in_cam[seg.demo][r, key_index]
+        steps = list(range(r, seg.end + 1, every)) + [seg.end]
+        out.append((T_obj, np.stack([ee[t] @ rel[t] for t in sorted(set(steps))])))
+    return out
+
+
+def moved_path(T_new: np.ndarray, T_obj: np.ndarray, targets: np.ndarray, phi: float = 0.0) -> np.ndarray:
+    """The targets carried rigidly from the object's demo pose to its new one, turned by ``phi`` about
+    the object's own z axis first (all in the robot base)."""
+    return T_new @ rot_z(phi) @ np.linalg.inv(T_obj) @ targets
+
+
+def worst_miss(env, targets: np.ndarray, q_start: np.ndarray) -> tuple[float, float]:
+    """The largest position (m) and rotation (rad) miss of :func:`bench.reach.targets_miss` on a path."""
+    from bench.reach import targets_miss
+
+    m = targets_miss(env, ((str(j), T) for j, T in enumerate(targets)), q_start)
+    return max(x[1] for x in m), max(x[2] for x in m)
+
+
+def angle(R: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+
+
+def main() -> int:
+    from bench.cli import _quiet_maniskill
+
+    _quiet_maniskill()
+    import importlib.util
+
+    import tasks
+    from bench.contract import DemoRequest
+    from bench.demos import find_demo_set
+    from bench.episode import make_env
+    from bench.seeding import episode_seed
+    from sid.data import load_frames
+    from tasks.robot import IK_POS_TOL, IK_ROT_TOL
+
+    spec = importlib.util.spec_from_file_location("pair_configs", ROOT / "scripts" / "pair_configs.py")
+    pair_configs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pair_configs)
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    pair_configs.cell_arguments(ap)
+    ap.add_argument("--trials", type=int, default=50)
+    ap.add_argument("--every", type=int, default=3, help="check every n-th target of a path")
+    ap.add_argument("--yaws", type=int, default=24, help="turns tried about a z-symmetric object's axis")
+    ap.add_argument("--method", default=None, help="join this method's outcomes per stage (name or name:hash)")
+    args = ap.parse_args()
+    stream = args.stream or {"id": "id", "ood": "ood"}.get(args.setting, "workspace")
+    args.stream = stream
+    info = tasks.get_task(args.task)
+    demos = find_demo_set(args.task, DemoRequest(2, "id"))
+    if demos is None:
+        print(f"error: no 2-demo set of {args.task} in the cache; record it with `bench demos --task {args.task} --n 2`",
+              file=sys.stderr)
+        return 2
+    stage_keys = [s.object_key for s in info.env_cls.stages]
+    frames = load_frames(demos.h5, stage_keys)
+    env = make_env(args.task, args.setting, stream)
+    u = env.unwrapped
+    keys = list(u.object_keys)
+    outcomes: dict[int, list[bool]] = {}
+    if args.method:
+        records, _ = pair_configs.cell_records(args, args.method)
+        cell = pair_configs.side(records, args.method, args.task, args.setting, stream)
+        outcomes = {r["trial"]: [bool(x) for x in r["stage_success"]] for r in cell.records}
+    paths = [demo_paths(frames, s, keys.index(k), args.every) for s, k in enumerate(stage_keys)]
+    print(f"{args.task} {args.setting}@{stream} base seed {args.seed}, demos {demos.id}: each stage's policy path "
+          f"of each demo moved with its object (IK tolerance {IK_POS_TOL * 1000:.0f} mm / {np.rad2deg(IK_ROT_TOL):.0f}°); "
+          "worst miss mm/deg per demo, 'field' / 'best': the turn about a z-symmetric object the field picks / the best")
+    tally: dict[tuple[int, bool], list[int]] = {}  # (stage, in reach) → [episodes, successes]
+    for i in range(args.trials):
+        env.reset(seed=episode_seed(args.task, args.setting, stream, i, args.seed), options={"episode_index": i})
+        T_base_inv = np.linalg.inv(u.base_pose())
+        q_look = u.agent.robot.get_qpos()[0].cpu().numpy().astype(np.float64)
+        R_look = (T_base_inv @ u.tcp_pose())[:3, :3]
+        cols = []
+        for s, k in enumerate(stage_keys):
+            T_new = T_base_inv @ u.object_pose(k)
+            sym = info.env_cls.symmetries.get(k, "none") == "z"
+            per_demo = []
+            for T_obj, targets in paths[s]:
+                res = {"demo": worst_miss(env, moved_path(T_new, T_obj, targets), q_look)}
+                if sym:
+                    phis = np.linspace(-np.pi, np.pi, args.yaws, endpoint=False)
+                    turned = {float(p): moved_path(T_new, T_obj, targets, float(p)) for p in phis}
+                    phi_field = min(turned, key=lambda p: angle(turned[p][0, :3, :3] @ R_look.T))
+                    scan = {p: worst_miss(env, path, q_look) for p, path in turned.items()}
+                    res = {"field": scan[phi_field], "best": min(scan.values(), key=lambda m: m[0] + 0.1 * m[1])}
+                per_demo.append(res)
+            ok_of = lambda m: m[0] < IK_POS_TOL and m[1] < IK_ROT_TOL  # noqa: E731
+            judged = "field" if sym else "demo"
+            in_reach = any(ok_of(r[judged]) for r in per_demo)
+            o = outcomes.get(i)
+            if o is not None and (s == 0 or o[s - 1]):  # the stage was reached
+                t = tally.setdefault((s, in_reach), [0, 0])
+                t[0] += 1
+                t[1] += int(o[s])
+            txt = " ".join("/".join(f"{n}:{r[n][0] * 1000:.0f}mm,{np.rad2deg(r[n][1]):.0f}°" for n in r) for r in per_demo)
+            cols.append(f"s{s} {'in ' if in_reach else 'OUT'} {txt}")
+        o = outcomes.get(i)
+        out = "" if o is None else " | " + "".join("1" if x else "0" for x in o)
+        print(f"{i:3d} " + "  ".join(cols) + out)
+    if outcomes:
+        print(f"stage successes of {args.method} among the episodes that reached the stage:")
+        for (s, r), (n, ok) in sorted(tally.items()):
+            print(f"  stage {s} ({stage_keys[s]}), demos' path {'in reach' if r else 'out of reach'}: {ok}/{n}")
+    env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
