@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/demo_reach.py --task pour_water [--setting ood] [--stream S] [--trials 50]
                                            [--seed 1000] [--every 3] [--yaws 24]
-                                           [--method sid-closed[:hash]] [--file records.jsonl]
+                                           [--segment policy|approach] [--method sid-closed[:hash]] [--file records.jsonl]
 
 SID's field brings the wrist camera to the demos' pose relative to the stage's object, and its
 policy then repeats the demos' egocentric motion; so at a new placement it asks the arm for the
@@ -10,7 +10,8 @@ demos' path moved rigidly with that object. For each episode of (task, setting, 
 the episode seeds ``bench run`` uses — this resets the scene and, for each stage and each of the
 method's demos, maps the demo's commanded TCP targets of the stage's policy segment (SID's own cut,
 :func:`sid.data.load_frames`: from the end of the reaching to the stage's termination, every
-``--every``-th step) through T^b_obj(new) · T^b_obj(demo at the hand-over)⁻¹, and walks them through
+``--every``-th step; ``--segment approach``: the reaching before it, whose states are the field's
+targets) through T^b_obj(new) · T^b_obj(demo at the hand-over)⁻¹, and walks them through
 the controller's own IK from the look posture (:func:`bench.reach.targets_miss`). A path is "in
 reach" when every target is within the controller's IK tolerance (the same one that logs the
 episodes' ``ik_failures``). For an object symmetric about its z axis (``symmetries`` "z") the field
@@ -43,15 +44,17 @@ def rot_z(phi: float) -> np.ndarray:
     return T
 
 
-def demo_paths(frames, stage: int, key_index: int, every: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per demo: (T^b_obj at the stage's hand-over, the commanded TCP targets (n, 4, 4) of the stage's
-    policy segment in the robot base)."""
+def demo_paths(frames, stage: int, key_index: int, every: int, segment: str = "policy") -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per demo: (T^b_obj at the stage's hand-over, the commanded TCP targets (n, 4, 4) in the robot
+    base of the stage's ``segment``: "policy" (hand-over → termination) or "approach" (the reaching,
+    whose states are the field's targets X_demo; the object is still in place there)."""
     out = []
     for seg in (s for s in frames.segments if s.stage == stage):
         ee, rel = frames.ee[seg.demo], frames.actions[seg.demo]
         r = seg.reach_end
         T_obj = ee[r] @ frames.T_ee_c[seg.demo] @ frames.obj_in_cam[seg.demo][r, key_index]
-        steps = list(range(r, seg.end + 1, every)) + [seg.end]
+        a, b = (r, seg.end) if segment == "policy" else (seg.start, r)
+        steps = list(range(a, b + 1, every)) + [b]
         out.append((T_obj, np.stack([ee[t] @ rel[t] for t in sorted(set(steps))])))
     return out
 
@@ -97,6 +100,8 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--every", type=int, default=3, help="check every n-th target of a path")
     ap.add_argument("--yaws", type=int, default=24, help="turns tried about a z-symmetric object's axis")
+    ap.add_argument("--segment", choices=("policy", "approach"), default="policy",
+                    help="which part of each stage to check: the policy's (default) or the reaching (the field's targets)")
     ap.add_argument("--method", default=None, help="join this method's outcomes per stage (name or name:hash)")
     args = ap.parse_args()
     stream = args.stream or {"id": "id", "ood": "ood"}.get(args.setting, "workspace")
@@ -117,8 +122,8 @@ def main() -> int:
         records, _ = pair_configs.cell_records(args, args.method)
         cell = pair_configs.side(records, args.method, args.task, args.setting, stream)
         outcomes = {r["trial"]: [bool(x) for x in r["stage_success"]] for r in cell.records}
-    paths = [demo_paths(frames, s, keys.index(k), args.every) for s, k in enumerate(stage_keys)]
-    print(f"{args.task} {args.setting}@{stream} base seed {args.seed}, demos {demos.id}: each stage's policy path "
+    paths = [demo_paths(frames, s, keys.index(k), args.every, args.segment) for s, k in enumerate(stage_keys)]
+    print(f"{args.task} {args.setting}@{stream} base seed {args.seed}, demos {demos.id}: each stage's {args.segment} path "
           f"of each demo moved with its object (IK tolerance {IK_POS_TOL * 1000:.0f} mm / {np.rad2deg(IK_ROT_TOL):.0f}°); "
           "worst miss mm/deg per demo, 'field' / 'best': the turn about a z-symmetric object the field picks / the best")
     tally: dict[tuple[int, bool], list[int]] = {}  # (stage, in reach) → [episodes, successes]
