@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 TERM_FROM = ("first", "chunk", "ensemble", "patience")  # SIDConfig.term_from, each explained there
 GRIPPER_LEVELS = ("demos", "binary")
 FLOW_INITS = ("noise", "zero")  # SIDConfig.flow_init
+RECOVERY_TURNS_WHEN = ("always", "holding")  # SIDConfig.recovery_turns_when
 
 
 @dataclass(frozen=True)
@@ -200,8 +201,14 @@ class SIDConfig:
     # T_init are < 200 in 4 of 20 resets, ≥ 500 in 15; turned −30° about the TCP's y, ≥ 500 in 19 (3 of
     # the 4) without spilling (turns about x spill up to 24 of 24 spheres; moving up shows less: the cup shrinks
     # behind the same teapot footprint). scripts/held_view_probe.py, results/sid/held_view_pour_water.txt.
-    # Off (()) until measured in closed loop.
+    # Off (()) until measured in closed loop. Session 16 (results/sid/recovery_turns/): ((0, −0.52, 0),)
+    # on the first Recovery, pour_water ood seed 0, 50 trials, 24 → 35 (11 won, 0 lost).
     recovery_turns: tuple[tuple[float, float, float], ...] = ()
+    # When recovery_turns apply: "always", or "holding" — only to a Recovery that starts with an
+    # object in the gripper (the wrist cloud's grasped key), the mechanism measured (the held object
+    # hides the next stage's target at the look pose); other Recoveries go to the shifted T_init
+    # unturned. Left out of to_dict() while "always", so no method hash changes.
+    recovery_turns_when: str = "always"
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
 
@@ -221,6 +228,8 @@ class SIDConfig:
             raise ValueError(f"term_from {self.term_from!r}: expected one of {', '.join(TERM_FROM)}")
         if self.flow_init not in FLOW_INITS:
             raise ValueError(f"flow_init {self.flow_init!r}: expected one of {', '.join(FLOW_INITS)}")
+        if self.recovery_turns_when not in RECOVERY_TURNS_WHEN:
+            raise ValueError(f"recovery_turns_when {self.recovery_turns_when!r}: expected one of {', '.join(RECOVERY_TURNS_WHEN)}")
         if self.gripper_levels not in GRIPPER_LEVELS:
             raise ValueError(f"gripper_levels {self.gripper_levels!r}: expected one of {', '.join(GRIPPER_LEVELS)}")
 
@@ -232,6 +241,8 @@ class SIDConfig:
             d.pop("reroute_patience")
         if d["flow_init"] == "noise":
             d.pop("flow_init")
+        if d["recovery_turns_when"] == "always":
+            d.pop("recovery_turns_when")
         return d
 
     def train_dict(self) -> dict:
@@ -245,6 +256,7 @@ class SIDConfig:
         d.pop("stage_start_field", None)
         d.pop("reroute_patience", None)
         d.pop("flow_init", None)
+        d.pop("recovery_turns_when", None)
         if d["tracking_gain"] == 1.0:
             d.pop("tracking_gain")
         if d["in_hand_max_trans"] == 0.0 and d["in_hand_max_rot"] == 0.0:

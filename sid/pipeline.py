@@ -8,7 +8,8 @@ returns one ``pd_ee_pose`` action (absolute EE target in the robot base) and a t
 - Closed loop (Alg. 2), per policy query: if p_ID > ε_ID run the policy's chunk; else estimate the
   pose, and if its score > ε_pose slide with the field until ‖f‖ < ε_field, else Recovery (move to
   the episode's start look pose, the k-th of a stage shifted by ``recovery_shifts[k − 1]`` and
-  turned by ``recovery_turns[k − 1]``) — at most ``max_recoveries`` per stage, after which the
+  turned by ``recovery_turns[k − 1]``, only while an object is held if ``recovery_turns_when`` is
+  "holding") — at most ``max_recoveries`` per stage, after which the
   field runs on whatever pose there is, or the policy when there is none.
 - Between stages the robot returns to the start look pose T_init and the keys advance.
 
@@ -110,6 +111,8 @@ class SIDController:
         self.t = 0  # control steps so far (act calls); t_close: the step of the close
         self.t_close = 0
         self.stage_recoveries = 0
+        self.holding = False  # an object is in the gripper (the wrist cloud's grasped key), this step
+        self.recovery_turned = True  # the current Recovery takes recovery_turns (SIDConfig.recovery_turns_when)
         self.field_count = 0
         self.slid = False  # the field converged at the current state and no policy step has run since
         self.low_run = 0  # queries in a row after a policy chunk with p_ID ≤ ε_ID (SIDConfig.reroute_patience)
@@ -144,14 +147,20 @@ class SIDController:
 
     def recovery_pose(self, k: int) -> np.ndarray:
         """Where the k-th Recovery of a stage (1-based) goes: T_init shifted by ``recovery_shifts[k − 1]``
-        (base frame) and turned by ``recovery_turns[k − 1]`` (about the TCP)."""
+        (base frame) and turned by ``recovery_turns[k − 1]`` (about the TCP) unless this Recovery
+        started with nothing held and ``recovery_turns_when`` is "holding"."""
         T = self.T_init.copy()
-        shifts, turns = self.cfg.recovery_shifts, self.cfg.recovery_turns
+        shifts, turns = self.cfg.recovery_shifts, (self.cfg.recovery_turns if self.recovery_turned else ())
         if 1 <= k <= len(shifts):
             T[:3, 3] += np.asarray(shifts[k - 1], dtype=np.float64)
         if 1 <= k <= len(turns):
             T[:3, :3] = T[:3, :3] @ so3_exp(np.asarray(turns[k - 1], dtype=np.float64))
         return T
+
+    def _start_recovery(self) -> None:
+        self.stage_recoveries += 1
+        self.stats.recoveries += 1
+        self.recovery_turned = self.cfg.recovery_turns_when == "always" or self.holding
 
     def _next_stage(self) -> None:
         self.stats.stages_terminated += 1
@@ -168,6 +177,7 @@ class SIDController:
         T_ee_c = np.asarray(obs["wrist_cloud"]["T_ee_c"], dtype=np.float64)
         if self.T_init is None:
             self.T_init = ee.copy()
+        self.holding = obs["wrist_cloud"].get("grasped") is not None
         try:
             for _ in range(4):  # mode switches that act on this same observation
                 out = self._act(obs, ee, T_ee_c, float(pro["gripper_width"]))
@@ -198,8 +208,7 @@ class SIDController:
                 self.stats.pose_dropouts += 1
                 self.mode = "recovery" if self.stage_recoveries < cfg.max_recoveries else "policy"
                 if self.mode == "recovery":
-                    self.stage_recoveries += 1
-                    self.stats.recoveries += 1
+                    self._start_recovery()
                 return None
             action, norm = self._field_action(c, ee, T_ee_c)
             if norm < cfg.eps_field or self.field_count >= cfg.field_step_cap:
@@ -244,8 +253,7 @@ class SIDController:
             self.mode, self.field_count = "field", 0
             self.stats.field_calls += 1
             return None
-        self.stage_recoveries += 1
-        self.stats.recoveries += 1
+        self._start_recovery()
         self.mode = "recovery"
         return None
 

@@ -357,10 +357,10 @@ def test_reroute_patience_keeps_the_policy_until_p_id_stays_low():
         SIDConfig(reroute_patience=0)
 
 
-def _run_target_unseen(cfg: SIDConfig, steps: int) -> tuple[SIDController, list, np.ndarray, list[np.ndarray]]:
+def _run_target_unseen(cfg: SIDConfig, steps: int, held: str | None = None) -> tuple[SIDController, list, np.ndarray, list[np.ndarray]]:
     """A closed-loop controller whose target is never seen (no pose, p_ID 0.1), driven for ``steps``
-    steps with the EE following each commanded target: (controller, the script's query log, T_init,
-    the EE poses from T_init on)."""
+    steps with the EE following each commanded target (``held``: the wrist cloud's grasped key):
+    (controller, the script's query log, T_init, the EE poses from T_init on)."""
     from tasks.geometry import action_to_ee_pose
 
     s = _Script(field_norms=[], p_ids=[0.1] * 100, terms=[])
@@ -369,7 +369,9 @@ def _run_target_unseen(cfg: SIDConfig, steps: int) -> tuple[SIDController, list,
     T_init = _pose(p=(0.5, 0.0, 0.44))
     ee, poses = T_init.copy(), [T_init.copy()]
     for _ in range(steps):
-        ee = action_to_ee_pose(np.asarray(ctrl.act(_obs(ee))["action"], np.float64))
+        obs = _obs(ee)
+        obs["wrist_cloud"]["grasped"] = held
+        ee = action_to_ee_pose(np.asarray(ctrl.act(obs)["action"], np.float64))
         poses.append(ee.copy())
     return ctrl, s.log, T_init, poses
 
@@ -404,6 +406,22 @@ def test_recoveries_turn_about_the_tcp_as_configured():
     # without turns the orientation never leaves T_init's
     _, _, T_init, poses = _run_target_unseen(SIDConfig(), 150)
     assert all(rotation_angle(T_init[:3, :3].T @ T[:3, :3]) < 1e-6 for T in poses)
+
+
+def test_recovery_turns_when_holding_turn_only_the_recoveries_with_an_object_in_hand():
+    from tasks.geometry import rotation_angle
+
+    cfg = replace(SIDConfig(), recovery_turns=((0.0, -0.52, 0.0),), recovery_turns_when="holding")
+    assert "recovery_turns_when" in cfg.to_dict() and "recovery_turns_when" not in SIDConfig().to_dict()
+    turned = {}
+    for held in (None, "teapot"):
+        ctrl, _, T_init, poses = _run_target_unseen(cfg, 150, held)
+        assert ctrl.stats.recoveries == 3
+        turned[held] = max(rotation_angle(T_init[:3, :3].T @ T[:3, :3]) for T in poses)
+    assert turned[None] < 1e-6  # nothing held: every Recovery goes to T_init unturned
+    assert abs(turned["teapot"] - 0.52) <= SIDConfig().look_turn  # holding: the first Recovery turns by 30° (within one step)
+    with pytest.raises(ValueError, match="recovery_turns_when"):
+        replace(SIDConfig(), recovery_turns_when="sometimes")
 
 
 def test_termination_is_decided_on_the_observed_state():
