@@ -81,19 +81,14 @@ def main() -> int:
     from bench.cli import _quiet_maniskill
 
     _quiet_maniskill()
-    import importlib.util
-
     import tasks
     from bench.contract import DemoRequest
     from bench.demos import find_demo_set
     from bench.episode import make_env
     from bench.seeding import episode_seed
+    from scripts import pair_configs  # the cell's record selection, shared
     from sid.data import load_frames
     from tasks.robot import IK_POS_TOL, IK_ROT_TOL
-
-    spec = importlib.util.spec_from_file_location("pair_configs", ROOT / "scripts" / "pair_configs.py")
-    pair_configs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pair_configs)
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     pair_configs.cell_arguments(ap)

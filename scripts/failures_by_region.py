@@ -42,11 +42,7 @@ def bins_along(records: list[dict], key: str, coord: int, n_bins: int) -> list[d
 
 
 def main(argv: list[str] | None = None) -> None:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("pair_configs", ROOT / "scripts" / "pair_configs.py")
-    pair_configs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pair_configs)
+    from scripts import pair_configs  # the cell's record selection, shared
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     pair_configs.cell_arguments(ap)
