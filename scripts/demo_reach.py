@@ -38,9 +38,10 @@ sys.path.insert(0, str(ROOT))
 
 
 def rot_z(phi: float) -> np.ndarray:
+    from tasks.geometry import so3_exp
+
     T = np.eye(4)
-    c, s = np.cos(phi), np.sin(phi)
-    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, :3] = so3_exp([0.0, 0.0, phi])
     return T
 
 
@@ -73,10 +74,6 @@ def worst_miss(env, targets: np.ndarray, q_start: np.ndarray) -> tuple[float, fl
     return max(x[1] for x in m), max(x[2] for x in m)
 
 
-def angle(R: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
-
-
 def main() -> int:
     from bench.cli import _quiet_maniskill
 
@@ -88,7 +85,11 @@ def main() -> int:
     from bench.seeding import episode_seed
     from scripts import pair_configs  # the cell's record selection, shared
     from sid.data import load_frames
+    from tasks.geometry import rotation_angle
     from tasks.robot import IK_POS_TOL, IK_ROT_TOL
+
+    def in_tolerance(miss: tuple[float, float]) -> bool:
+        return miss[0] < IK_POS_TOL and miss[1] < IK_ROT_TOL
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     pair_configs.cell_arguments(ap)
@@ -133,17 +134,16 @@ def main() -> int:
             sym = info.env_cls.symmetries.get(k, "none") == "z"
             per_demo = []
             for T_obj, targets in paths[s]:
-                res = {"demo": worst_miss(env, moved_path(T_new, T_obj, targets), q_look)}
-                if sym:
-                    phis = np.linspace(-np.pi, np.pi, args.yaws, endpoint=False)
-                    turned = {float(p): moved_path(T_new, T_obj, targets, float(p)) for p in phis}
-                    phi_field = min(turned, key=lambda p: angle(turned[p][0, :3, :3] @ R_look.T))
-                    scan = {p: worst_miss(env, path, q_look) for p, path in turned.items()}
-                    res = {"field": scan[phi_field], "best": min(scan.values(), key=lambda m: m[0] + 0.1 * m[1])}
-                per_demo.append(res)
-            ok_of = lambda m: m[0] < IK_POS_TOL and m[1] < IK_ROT_TOL  # noqa: E731
+                if not sym:
+                    per_demo.append({"demo": worst_miss(env, moved_path(T_new, T_obj, targets), q_look)})
+                    continue
+                phis = np.linspace(-np.pi, np.pi, args.yaws, endpoint=False)
+                turned = {float(p): moved_path(T_new, T_obj, targets, float(p)) for p in phis}
+                phi_field = min(turned, key=lambda p: rotation_angle(turned[p][0, :3, :3] @ R_look.T))
+                scan = {p: worst_miss(env, path, q_look) for p, path in turned.items()}
+                per_demo.append({"field": scan[phi_field], "best": min(scan.values(), key=lambda m: m[0] + 0.1 * m[1])})
             judged = "field" if sym else "demo"
-            in_reach = any(ok_of(r[judged]) for r in per_demo)
+            in_reach = any(in_tolerance(r[judged]) for r in per_demo)
             o = outcomes.get(i)
             if o is not None and (s == 0 or o[s - 1]):  # the stage was reached
                 t = tally.setdefault((s, in_reach), [0, 0])
@@ -151,7 +151,6 @@ def main() -> int:
                 t[1] += int(o[s])
             txt = " ".join("/".join(f"{n}:{r[n][0] * 1000:.0f}mm,{np.rad2deg(r[n][1]):.0f}°" for n in r) for r in per_demo)
             cols.append(f"s{s} {'in ' if in_reach else 'OUT'} {txt}")
-        o = outcomes.get(i)
         out = "" if o is None else " | " + "".join("1" if x else "0" for x in o)
         print(f"{i:3d} " + "  ".join(cols) + out)
     if outcomes:
