@@ -69,6 +69,15 @@ class SIDConfig:
     # (1.0, 3.0), negatives from the ID range's edge, was tried on hang_cup ood (seed 0, session 7):
     # 1/10, the same as (1.5, 3.0) on a retrain; not adopted.
     ood_outer: tuple[float, float] = (1.5, 3.0)
+    # The ID head's positives past a stage's reach end (ours; 0 = the paper, Appendix B: the execution
+    # segments are unperturbed, so after contact the head's only positives are the demos' own frames).
+    # With id_floor f > 0 the head's positives (not the policy's samples, whose labels stay the demos')
+    # take their trajectory's ID perturbation scaled by max(s(t), f) wherever the target is visible and
+    # not held, so a state a few mm off the demos after contact is ID to the head. Why: pour_water ood,
+    # base seed 0 (session 36, scripts/sid_trace.py --index 10), the head called SID's own pour OOD
+    # (p_ID 0.07–0.13) 0.14σ from a demo pour state, and the field slid back from the pour until the
+    # timeout. Out of the method hash and the checkpoint key while 0.
+    id_floor: float = 0.0
     # In-hand augmentation (ours, not the paper's; sid/data.py): in a stage that starts with an object
     # in the hand, each augmented trajectory also gets a constant in-hand offset Δ (‖Δp‖ ≤ trans,
     # angle ≤ rot about the TCP): the held object keeps the demo's world path and the EE is moved by
@@ -222,6 +231,8 @@ class SIDConfig:
     def __post_init__(self) -> None:
         if self.reroute_patience < 1:
             raise ValueError(f"reroute_patience {self.reroute_patience}: expected ≥ 1 (1 = Alg. 2)")
+        if not 0.0 <= self.id_floor <= 1.0:
+            raise ValueError(f"id_floor {self.id_floor}: expected 0 ≤ f ≤ 1 (a fraction of the ID range)")
         if not 0.0 < self.tracking_gain <= 1.0:
             raise ValueError(f"tracking_gain {self.tracking_gain}: expected 0 < κ ≤ 1")
         if self.term_from not in TERM_FROM:
@@ -243,6 +254,8 @@ class SIDConfig:
             d.pop("flow_init")
         if d["recovery_turns_when"] == "always":
             d.pop("recovery_turns_when")
+        if d["id_floor"] == 0.0:
+            d.pop("id_floor")
         return d
 
     def train_dict(self) -> dict:

@@ -16,7 +16,9 @@ Augmented trajectories: ``n_aug`` per (demo, stage), each one ID perturbation ξ
 decayed over the stage's approach segment (identity from its end on), so a frame t of trajectory j
 gets T_aug(t) = pert(s(t)·ξ_j) and its chunk a_aug = T_aug(t+i)⁻¹ a_{t+i} T_aug(t+i+1). OOD
 negatives for the ID head: an independent outer-range perturbation per frame, anywhere along the
-segments (approach and after contact alike), whenever the target is not held.
+segments (approach and after contact alike), whenever the target is not held. The head's positives
+are these same samples, unless ``SIDConfig.id_floor`` > 0: then they are drawn again with the
+trajectory's ξ scaled by max(s(t), id_floor) where the target is not held (``id_points`` …).
 
 The progress input (``SIDConfig.progress_input``, our addition to the paper's o_t = (P_t, g_t)):
 the EE motion since the gripper last closed in the current stage, T_close⁻¹·T_now, and the time
@@ -275,10 +277,19 @@ class Augmenter:
         # without in-hand offsets (the default) the held points stay as they are: no per-sample loop
         pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs], D if self.delta.any() else None)
         c = f.close[rows]
-        T_aug_close = D @ _perturbation(decay(c, start, rend, cfg.id_schedule)[:, None] * xi)
-        return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
-                "pad": self.pad[rows], "progress": self._progress(rows, T_aug_close, T_aug[:, 0]), "rows": rows,
-                "T_aug": T_aug, "T_in_hand": D}
+        s_close = decay(c, start, rend, cfg.id_schedule)
+        T_aug_close = D @ _perturbation(s_close[:, None] * xi)
+        out = {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
+               "pad": self.pad[rows], "progress": self._progress(rows, T_aug_close, T_aug[:, 0]), "rows": rows,
+               "T_aug": T_aug, "T_in_hand": D}
+        if cfg.id_floor > 0:  # the ID head's own positives (SIDConfig.id_floor); no draws while off
+            ok = f.target_ok[rows]
+            floor = lambda v: np.where(ok, np.maximum(v, cfg.id_floor), v)  # noqa: E731
+            T_id = D @ _perturbation(floor(s[:, 0])[:, None] * xi)
+            out["id_points"], out["id_mask"] = self._observation(rows, T_id, [g.demo for g in segs], D if self.delta.any() else None)
+            out["id_progress"] = self._progress(rows, D @ _perturbation(floor(s_close)[:, None] * xi), T_id)
+            out["T_id"] = T_id
+        return out
 
     def ood_batch(self, B: int) -> dict:
         f, cfg, rng = self.f, self.cfg, self.rng

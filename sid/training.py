@@ -183,7 +183,7 @@ def flow_weight(pad: torch.Tensor, term_target: str = "step") -> torch.Tensor:
 
 
 def _tensors(batch: dict) -> dict:
-    return {k: torch.as_tensor(v) for k, v in batch.items() if k not in ("rows", "T_aug")}
+    return {k: torch.as_tensor(v) for k, v in batch.items() if k not in ("rows", "T_aug", "T_id")}
 
 
 def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed: int, log=None
@@ -206,7 +206,9 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
         flow = net.flow_loss(cond, norm.normalize("action", idb["action"]), flow_weight(idb["pad"], cfg.term_target), generator=g)
         with torch.no_grad():  # the head sees the encoder's feature through a stop-gradient anyway
             cond_ood = net.condition(odb["points"], odb["mask"], odb["width"], odb["task"], odb["progress"])
-        logits = torch.cat([net.id_logit(cond), net.id_logit(cond_ood)])
+            cond_id = cond if "id_points" not in idb else net.condition(  # SIDConfig.id_floor
+                idb["id_points"], idb["id_mask"], idb["width"], idb["task"], idb["id_progress"])
+        logits = torch.cat([net.id_logit(cond_id), net.id_logit(cond_ood)])
         labels = torch.cat([torch.ones(len(cond)), torch.zeros(len(cond_ood))])
         head = bce(logits, labels)
         loss = flow + head

@@ -28,7 +28,7 @@ from sid.perception import (
     segment_pixels,
 )
 from sid.pipeline import SIDController, route
-from sid.reproject import perturbation_magnitude
+from sid.reproject import _perturbation, perturbation_magnitude
 from sid.training import flow_weight
 from tasks.geometry import inv, rot6d, rot6d_to_matrix, so3_exp, transform_points
 
@@ -815,3 +815,32 @@ def test_gripper_levels_of_a_demo_file_and_the_controller_executes_them(tmp_path
         ctrl = SIDController(SIDConfig(), False, ["a"], s.canon, s.field, releasing, s.p_id, lv)
         outs = [ctrl.act(_obs(_pose(p=(0.3, 0.0, 0.4)))) for _ in range(4)]
         assert outs[-1]["action"][-1] == pytest.approx(expect)
+
+
+def test_id_floor_perturbs_the_id_heads_positives_after_contact_only():
+    """SIDConfig.id_floor: past the reach end the head's positives sit at ≥ f of their trajectory's ξ
+    (the target seen from that perturbed EE); the policy's samples stay the demo's; 0 draws nothing."""
+    frames, ee, T_ee_c, obj_w = _synthetic_frames()
+    cfg = replace(SIDConfig(), horizon=4, n_target_points=8, n_hand_points=4, id_floor=0.5)
+    aug = Augmenter(frames, cfg, K, 384, 0.01, 4.0, np.random.default_rng(4))
+    b = aug.id_batch(64)
+    xi = aug.xi[frames.seg[b["rows"]]]  # (B, n_traj, 6); which trajectory each sample drew is not returned
+    late = b["rows"] > frames.segments[0].reach_end
+    assert late.any() and (~late).any()
+    for i, t in enumerate(b["rows"]):
+        T_id = b["T_id"][i]
+        m = perturbation_magnitude(T_id, cfg.id_max_trans, cfg.id_max_rot)
+        if late[i]:
+            assert np.allclose(b["T_aug"][i, 0], np.eye(4), atol=1e-12)  # the policy's sample: the demo
+            assert any(np.allclose(T_id, _perturbation(0.5 * x), atol=1e-9) for x in xi[i])  # f·ξ of its trajectory
+        else:
+            assert m >= perturbation_magnitude(b["T_aug"][i, 0], cfg.id_max_trans, cfg.id_max_rot) - 1e-9
+        seen = transform_points(inv(ee[t] @ T_id @ T_ee_c), obj_w[None])[0]
+        valid = b["id_mask"][i, :8]
+        assert np.allclose(b["id_points"][i, :8][valid, :3], seen, atol=1e-5)
+    moved = [perturbation_magnitude(b["T_id"][i], cfg.id_max_trans, cfg.id_max_rot) for i in np.flatnonzero(late)]
+    assert max(moved) > 0.1
+    assert "id_points" not in Augmenter(frames, replace(cfg, id_floor=0.0), K, 384, 0.01, 4.0, np.random.default_rng(4)).id_batch(8)
+    assert "id_floor" not in SIDConfig().to_dict() and cfg.train_dict()["id_floor"] == 0.5
+    with pytest.raises(ValueError, match="id_floor"):
+        replace(SIDConfig(), id_floor=1.5)
