@@ -210,14 +210,20 @@ class SIDConfig:
     # T_init are < 200 in 4 of 20 resets, ≥ 500 in 15; turned −30° about the TCP's y, ≥ 500 in 19 (3 of
     # the 4) without spilling (turns about x spill up to 24 of 24 spheres; moving up shows less: the cup shrinks
     # behind the same teapot footprint). scripts/held_view_probe.py, results/sid/held_view_pour_water.txt.
-    # Off (()) until measured in closed loop. Session 16 (results/sid/recovery_turns/): ((0, −0.52, 0),)
-    # on the first Recovery, pour_water ood seed 0, 50 trials, 24 → 35 (11 won, 0 lost).
-    recovery_turns: tuple[tuple[float, float, float], ...] = ()
+    # Session 16 (results/sid/recovery_turns/): ((0, −0.52, 0),) on the first Recovery, pour_water
+    # ood seed 0, 50 trials, 24 → 35 (11 won, 0 lost); on the session-36 config 8 → 12 of 20 (4 / 0).
+    # The default since session 37, with recovery_turns_when "holding" (below; results/sid/held_turn/).
+    recovery_turns: tuple[tuple[float, float, float], ...] = ((0.0, -0.52, 0.0),)
     # When recovery_turns apply: "always", or "holding" — only to a Recovery that starts with an
     # object in the gripper (the wrist cloud's grasped key), the mechanism measured (the held object
     # hides the next stage's target at the look pose); other Recoveries go to the shifted T_init
-    # unturned. Left out of to_dict() while "always", so no method hash changes.
-    recovery_turns_when: str = "always"
+    # unturned. Left out of to_dict() while "always" (the records made before "holding" existed keep
+    # their hashes). "holding" is the default since session 37: seed 0, 20 paired trials, ood, against
+    # the unturned config: pour_water 12 / 8 (4 won 0 lost; the unscoped turn), hang_cup 11 / 10 (1 / 0),
+    # hang_tape 14 / 14 (19 of 20 step for step), pnp_box 17 / 17 and multi_pnp_box 20 / 20 (every
+    # episode step for step: no Recovery there starts holding); results/sid/held_turn/README.md.
+    # sid-open keeps the unturned Recovery (SIDOpen.overrides): measured closed-loop only.
+    recovery_turns_when: str = "holding"
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
 

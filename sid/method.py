@@ -231,8 +231,9 @@ class SIDOpen(_SID):
     description = "SID open-loop (Alg. 1): motion field until converged, then the egocentric policy"
     closed = False
     # SIDConfig.term_from: the closed loop's rule, not measured open-loop; SIDConfig.stage_start_field:
-    # the open loop always slides first, and False keeps it out of sid-open's hash
-    overrides = {"term_from": "first", "stage_start_field": False}
+    # the open loop always slides first, and False keeps it out of sid-open's hash; recovery_turns: the
+    # held-object turn was measured closed-loop only (the open loop's Recovery is a field-mode dropout)
+    overrides = {"term_from": "first", "stage_start_field": False, "recovery_turns": (), "recovery_turns_when": "always"}
 
 
 class SIDClosed(_SID):

@@ -395,7 +395,7 @@ def test_recoveries_turn_about_the_tcp_as_configured():
     from tasks.geometry import rotation_angle, so3_exp
 
     turns = ((0.0, 0.0, 0.0), (0.26, 0.0, 0.0), (0.0, -0.26, 0.0))
-    ctrl, _, T_init, poses = _run_target_unseen(replace(SIDConfig(), recovery_turns=turns), 150)
+    ctrl, _, T_init, poses = _run_target_unseen(replace(SIDConfig(), recovery_turns=turns, recovery_turns_when="always"), 150)
     assert ctrl.stats.recoveries == 3
     goals = [T_init[:3, :3] @ so3_exp(np.asarray(w)) for w in turns]
     # a look pose counts as reached within one step's turn (the return's arrival rule)
@@ -404,15 +404,20 @@ def test_recoveries_turn_about_the_tcp_as_configured():
                    and np.linalg.norm(T[:3, 3] - T_init[:3, 3]) < 0.005), None) for R in goals]
     assert None not in first and first[1] < first[2]  # each turned look pose reached, in turn, in place
     # without turns the orientation never leaves T_init's
-    _, _, T_init, poses = _run_target_unseen(SIDConfig(), 150)
+    _, _, T_init, poses = _run_target_unseen(replace(SIDConfig(), recovery_turns=(), recovery_turns_when="always"), 150)
     assert all(rotation_angle(T_init[:3, :3].T @ T[:3, :3]) < 1e-6 for T in poses)
 
 
 def test_recovery_turns_when_holding_turn_only_the_recoveries_with_an_object_in_hand():
     from tasks.geometry import rotation_angle
 
-    cfg = replace(SIDConfig(), recovery_turns=((0.0, -0.52, 0.0),), recovery_turns_when="holding")
-    assert "recovery_turns_when" in cfg.to_dict() and "recovery_turns_when" not in SIDConfig().to_dict()
+    cfg = SIDConfig()  # the default (session 37): the first Recovery turns −30° about the TCP's y while holding
+    assert cfg.recovery_turns == ((0.0, -0.52, 0.0),) and cfg.recovery_turns_when == "holding"
+    assert "recovery_turns_when" in cfg.to_dict() and "recovery_turns_when" not in replace(cfg, recovery_turns_when="always").to_dict()
+    unturned = replace(cfg, recovery_turns=(), recovery_turns_when="always")
+    assert cfg.train_dict() == unturned.train_dict()  # inference only: the checkpoints stay
+    from sid.method import SIDOpen
+    assert SIDOpen().cfg.to_dict() == replace(unturned, term_from="first", stage_start_field=False).to_dict()  # sid-open unchanged
     turned = {}
     for held in (None, "teapot"):
         ctrl, _, T_init, poses = _run_target_unseen(cfg, 150, held)

@@ -1,6 +1,7 @@
 """Session 36 experiment: SID-closed whose first Recovery, when it starts with an object in hand, goes to
 the start look pose turned -30 deg about the TCP's y (session 16's turn, results/sid/recovery_turns/,
-scoped by SIDConfig.recovery_turns_when = "holding"). Tuning seed 0 only."""
+scoped by SIDConfig.recovery_turns_when = "holding"). Tuning seed 0 only. Since session 37 this is
+sid-closed's default config (the same method_config; only the name, and so the hash, differ)."""
 from sid.method import SIDClosed
 
 

@@ -5,4 +5,5 @@ from sid.method import SIDClosed
 
 class ClosedTurns(SIDClosed):
     name = "sid-closed-turn30"
-    overrides = {**SIDClosed.overrides, "recovery_turns": ((0.0, -0.52, 0.0),)}
+    # "always": every stage's first Recovery turns (session 37 made the turn sid-closed's default, scoped "holding")
+    overrides = {**SIDClosed.overrides, "recovery_turns": ((0.0, -0.52, 0.0),), "recovery_turns_when": "always"}
