@@ -2,9 +2,10 @@
 does one policy query and one field query take on one CPU core? (issue 5)
 
     .venv/bin/python scripts/sid_id_head.py --task T [--profile quick] [--episodes 4] [--every 6]
+                                            [--method sid-closed] [--near F]
                                             [--out results/sid/id_head_<task>_<profile>.json]
 
-Loads (or trains) the ``sid-closed`` checkpoint of the task for the profile, then runs the scripted
+Loads (or trains) the checkpoint of ``--method`` (a SID method: name or plugin path:Class) for the task and profile, then runs the scripted
 expert on fresh ID placements (seeds 2_000_000 + i: neither the demos' nor any evaluation
 stream's) and, every ``--every`` steps inside a stage's policy segment (approach and after contact
 alike; frames where the stage's target is held are skipped, as in training), puts the arm
@@ -14,6 +15,11 @@ kinematically at the frame's EE pose times
 - an *OOD* offset: one drawn from the outer range (ood_outer × the ID range),
 renders the wrist camera there (a held object moves with the hand), and scores p_ID with the
 policy's ID head on the clean segmentation. Reports AUROC (ID positive) per task and per stage.
+
+``--near F`` (0 = off, no extra draws) adds, after contact only, a *near* offset: ξ drawn in the ID range
+times F, a state a little off the expert's after the approach (a rollout's, not the training's: there the
+positives are the demos' own frames). Reported per stage as the mean p_ID and the fraction above ε_ID —
+how sharp the head is where the closed loop asks it mid-execution (SIDConfig.id_floor, session 37).
 """
 
 from __future__ import annotations
@@ -47,12 +53,13 @@ def main() -> int:
     import gymnasium as gym
 
     import tasks
-    from bench.contract import EpisodeContext, get_profile
+    from bench.contract import EpisodeContext, get_profile, method_hash
     from bench.demos import record_demo_set
     from bench.keyframes import detect
     from bench.observations import make_observer, observe_proprio
+    from bench.registry import load_method
     from sid.data import close_steps, decay, grasp_odometry
-    from sid.method import SIDClosed
+    from sid.method import _SID
     from sid.probe import set_tcp_kinematic
     from sid.reproject import _perturbation, _sample_scaled
 
@@ -61,10 +68,14 @@ def main() -> int:
     ap.add_argument("--profile", default="quick")
     ap.add_argument("--episodes", type=int, default=4)
     ap.add_argument("--every", type=int, default=6)
+    ap.add_argument("--method", default="sid-closed", help="a SID method: registered name or path:Class")
+    ap.add_argument("--near", type=float, default=0.0, help="after contact, also probe ξ × F (ξ in the ID range)")
     ap.add_argument("--out")
     args = ap.parse_args()
     profile = get_profile(args.profile)
-    method = SIDClosed()
+    method = load_method(args.method)
+    if not isinstance(method, _SID):
+        ap.error(f"--method {args.method}: not a SID method (this probe reads SID's ID head)")
     cfg = method.cfg
     demos = record_demo_set(args.task, method.demos.n, method.demos.placement, 0)
     policy = method.train(demos, args.task, profile)
@@ -108,8 +119,10 @@ def main() -> int:
                 if held == stage.object_key:
                     continue
                 T_tcp = u.tcp_pose()
-                for label in ("id", "ood"):
-                    if label == "id":
+                for label in ("id", "ood") + (("near",) if args.near > 0 and t > r else ()):
+                    if label == "near":
+                        xi = args.near * _sample_scaled(1, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng)[0]
+                    elif label == "id":
                         xi = _sample_scaled(1, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng)[0]
                         xi = xi * float(decay(np.array(t), np.array(a), np.array(r), cfg.id_schedule))
                     else:
@@ -152,13 +165,22 @@ def main() -> int:
             per_stage[f"stage{s}_{'after_contact' if part else 'approach'}"] = {
                 "auroc": auroc([r["p_id"] for r in sel if r["label"] == "id"], [r["p_id"] for r in sel if r["label"] == "ood"]),
                 "n_id": sum(r["label"] == "id" for r in sel), "n_ood": sum(r["label"] == "ood" for r in sel)}
+    if args.near > 0:
+        for s in range(len(u.stages)):
+            near = np.array([r["p_id"] for r in rows if r["stage"] == s and r["label"] == "near"])
+            per_stage[f"stage{s}_after_contact"]["near"] = {
+                "scale": args.near, "n": int(len(near)), "mean_p_id": float(near.mean()) if len(near) else None,
+                "above_eps_id": float((near > cfg.eps_id).mean()) if len(near) else None}
     rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     out = {"task": args.task, "profile": profile.name, "checkpoint_demo_set": demos.id, "auroc": auroc(pos, neg),
            "n_id": int(len(pos)), "n_ood": int(len(neg)), "per_stage": per_stage,
            "mean_p_id": {"id": float(pos.mean()) if len(pos) else None, "ood": float(neg.mean()) if len(neg) else None},
            "latency_one_core": lat, "train_s": policy.model.meta["train_s"], "revision": rev,
+           "method": args.method, "method_hash": method_hash(method),
            "command": f"python scripts/sid_id_head.py --task {args.task} --profile {profile.name} "
-                      f"--episodes {args.episodes} --every {args.every}"}
+                      f"--episodes {args.episodes} --every {args.every}"
+                      + (f" --method {args.method}" if args.method != "sid-closed" else "")
+                      + (f" --near {args.near}" if args.near > 0 else "")}
     path = Path(args.out or ROOT / "results" / "sid" / f"id_head_{args.task}_{profile.name}.json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")
