@@ -275,7 +275,8 @@ class Augmenter:
             term = ((k >= segs[b].end) if cfg.term_target == "step" else (k == segs[b].end)).astype(np.float64)
             acts[b] = encode_actions(a, f.grip_cmd[d][st], term)
         # without in-hand offsets (the default) the held points stay as they are: no per-sample loop
-        pts, mask = self._observation(rows, T_aug[:, 0], [s.demo for s in segs], D if self.delta.any() else None)
+        demos, D_held = [g.demo for g in segs], (D if self.delta.any() else None)
+        pts, mask = self._observation(rows, T_aug[:, 0], demos, D_held)
         c = f.close[rows]
         s_close = decay(c, start, rend, cfg.id_schedule)
         T_aug_close = D @ _perturbation(s_close[:, None] * xi)
@@ -284,10 +285,10 @@ class Augmenter:
                "T_aug": T_aug, "T_in_hand": D}
         if cfg.id_floor > 0:  # the ID head's own positives (SIDConfig.id_floor); no draws while off
             ok = f.target_ok[rows]
-            floor = lambda v: np.where(ok, np.maximum(v, cfg.id_floor), v)  # noqa: E731
-            T_id = D @ _perturbation(floor(s[:, 0])[:, None] * xi)
-            out["id_points"], out["id_mask"] = self._observation(rows, T_id, [g.demo for g in segs], D if self.delta.any() else None)
-            out["id_progress"] = self._progress(rows, D @ _perturbation(floor(s_close)[:, None] * xi), T_id)
+            s_id, s_id_close = (np.where(ok, np.maximum(v, cfg.id_floor), v) for v in (s[:, 0], s_close))
+            T_id = D @ _perturbation(s_id[:, None] * xi)
+            out["id_points"], out["id_mask"] = self._observation(rows, T_id, demos, D_held)
+            out["id_progress"] = self._progress(rows, D @ _perturbation(s_id_close[:, None] * xi), T_id)
             out["T_id"] = T_id
         return out
 
