@@ -1,13 +1,16 @@
 """Pair two method configs on the same episodes of one cell, whatever `bench tables` counts as current:
 
     .venv/bin/python scripts/pair_configs.py --task T --setting S [--stream ST] [--seed 1000] \
-        [--profile paper] [--results results | --file RECORDS.jsonl] METHOD[:HASH_PREFIX] METHOD[:HASH_PREFIX]
+        [--profile paper] [--results results | --file RECORDS.jsonl] METHOD[:HASH][@ENV] METHOD[:HASH][@ENV]
 
 e.g. sid-closed's records before and after a config change (`sid-closed:e0bc13 sid-closed:d0665f`), or
 sid-closed against sid-open. Prints each side's successes with a Wilson 95 % interval, the paired
 won / lost with McNemar's exact p (bench.tables.paired: same trial and seed, same env config), and how
 many paired episodes ran step for step alike (same success and length). Without a hash prefix a side
-is the method's records of the current code's method hash.
+is the method's records of the current code's method hash; without `@ENV` (an env-hash prefix) the
+records of the current code's scene config. Two sides on different scene configs (a retrained
+baseline against its earlier-scene records, `dp3 dp3@31a599`) start from the same seeds but not the
+same scene: they get no McNemar test, only the count of trials that ran alike step for step.
 """
 
 from __future__ import annotations
@@ -26,16 +29,18 @@ from bench.tables import Cell, current_env_hash, current_method_hash, paired  # 
 
 
 def side(records: list[dict], spec: str, task: str, setting: str, stream: str) -> Cell:
+    spec, _, env = spec.partition("@")
     method, _, prefix = spec.partition(":")
     prefix = prefix or (current_method_hash(method) or "")
-    env = current_env_hash(task, setting, stream)
+    env = env or current_env_hash(task, setting, stream) or ""
     mine = [r for r in records if r["method"] == method and r["stream"] == stream
-            and r["method_hash"].startswith(prefix) and (env is None or r["env_hash"] == env)]
+            and r["method_hash"].startswith(prefix) and r["env_hash"].startswith(env)]
     if not mine:
-        raise SystemExit(f"error: no records of {spec} in {task} {setting}@{stream} (env {env})")
-    hashes = {r["method_hash"] for r in mine}
-    if len(hashes) > 1:
-        raise SystemExit(f"error: {spec} matches method hashes {sorted(hashes)}: give a longer prefix")
+        raise SystemExit(f"error: no records of {spec} in {task} {setting}@{stream} (env {env or 'any'})")
+    for key in ("method_hash", "env_hash"):
+        hashes = {r[key] for r in mine}
+        if len(hashes) > 1:
+            raise SystemExit(f"error: {spec}@{env} matches {key.replace('_', ' ')}es {sorted(hashes)}: give a longer prefix")
     return Cell(method, task, setting, stream, mine)
 
 
@@ -70,9 +75,15 @@ def main(argv: list[str] | None = None) -> None:
     for spec, c in ((args.a, a), (args.b, b)):
         lo, hi = wilson(c.k, c.n)
         print(f"{spec} ({c.group[0]}): {c.k}/{c.n} = {100 * c.rate:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
-    won, lost, n = paired(a, b)
     ra = {(r["trial"], r["seed"]): (r["success"], r["steps"]) for r in a.records}
-    alike = sum(ra.get((r["trial"], r["seed"])) == (r["success"], r["steps"]) for r in b.records)
+    rb = {(r["trial"], r["seed"]): (r["success"], r["steps"]) for r in b.records}
+    both = ra.keys() & rb.keys()
+    alike = sum(ra[k] == rb[k] for k in both)
+    if a.group[1] != b.group[1]:
+        print(f"scene configs differ (env {a.group[1]} / {b.group[1]}): the same seeds, not the same episodes, "
+              f"so no McNemar; {alike} of {len(both)} trials alike step for step")
+        return
+    won, lost, n = paired(a, b)
     print(f"paired {n}: {args.a} won {won}, lost {lost}, McNemar p = {mcnemar_exact(won, lost):.2g}; "
           f"{alike} alike step for step")
 

@@ -42,3 +42,15 @@ def test_refuses_an_ambiguous_or_missing_side(tmp_path):
         pair_configs.main(["--task", "toy", "--setting", "ood", "--results", str(root), "m:aa", "m:aab"])
     with pytest.raises(SystemExit, match="no records of m:ccc"):
         pair_configs.main(["--task", "toy", "--setting", "ood", "--results", str(root), "m:aaa", "m:ccc"])
+
+
+def test_sides_on_different_scene_configs_count_alike_trials_but_get_no_mcnemar(tmp_path, capsys):
+    recs = [_rec("aaa111", i, s, n, env="e1new") for i, (s, n) in enumerate([(True, 100), (False, 400), (True, 90)])]
+    recs += [_rec("aaa111", i, s, n, env="e2old") for i, (s, n) in enumerate([(True, 100), (False, 400), (True, 95)])]
+    root = _write(tmp_path, recs)
+    pair_configs.main(["--task", "toy", "--setting", "ood", "--results", str(root), "m:aaa@e1", "m:aaa@e2"])
+    out = capsys.readouterr().out
+    assert "m:aaa@e1 (aaa111): 2/3" in out and "m:aaa@e2 (aaa111): 2/3" in out
+    assert "no McNemar" in out and "2 of 3 trials alike step for step" in out and "won" not in out
+    with pytest.raises(SystemExit, match="env hashes"):
+        pair_configs.main(["--task", "toy", "--setting", "ood", "--results", str(root), "m:aaa@e", "m:aaa@e1"])
