@@ -8,6 +8,8 @@ Writes into ``<results>/tables/`` (Markdown, LaTeX, CSV each) and ``<results>/fi
 - ``stages``: per-stage success and Average Length of the multi-stage tasks, every stream.
 - ``comparisons``: every pair of methods on the paired episodes of a stream, McNemar's exact p.
 - ``claims``: the paper's stated orderings (``bench.paper.CLAIMS``) checked per task and pooled.
+- ``ood_drop``: each method's ID → OOD drop per task (Q1), with Newcombe's 95 % interval of the
+  difference (ID and OOD are different episodes: independent rates, not paired).
 - ``cells``: every (method, task, setting, stream) with records, whether in a paper table or not.
 
 Records of one cell with different method-config hash, env-config hash, demo set or profile are
@@ -32,7 +34,7 @@ from bench.atomic import atomic_path, write_text_atomic
 from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
 from bench.records import final_state_successes, read_all
 from bench.seeding import REPORT_BASE_SEED
-from bench.stats import mcnemar_exact, wilson
+from bench.stats import mcnemar_exact, newcombe_diff, wilson
 
 ALPHA = 0.05
 
@@ -359,6 +361,29 @@ def claims_grid(cells: dict[tuple, Cell]) -> Grid:
     return g
 
 
+def ood_drop_grid(cells: dict[tuple, Cell]) -> Grid:
+    g = Grid("ood_drop", "ID → OOD drop per method and task (Q1), points with Newcombe's 95 % interval",
+             ["Method", "Task", "ID %", "OOD %", "drop [95 % CI]", "paper drop"])
+    t1 = TABLES["table1_static"]
+    for (m, t, s, st), c_id in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        c_ood = cells.get((m, t, "ood", "ood"))
+        if (s, st) != ("id", "id") or c_ood is None:
+            continue
+        lo, hi = newcombe_diff(c_id.k, c_id.n, c_ood.k, c_ood.n)
+        d = c_id.rate - c_ood.rate
+        p_id, p_ood = t1.numbers.get(m, {}).get((t, "id")), t1.numbers.get(m, {}).get((t, "ood"))
+        paper = None if p_id is None or p_ood is None else p_id - p_ood
+        g.rows.append([PAPER_LABEL.get(m, m), t, f"{_pct(c_id.rate)} n={c_id.n}{_marks(c_id)}",
+                       f"{_pct(c_ood.rate)} n={c_ood.n}{_marks(c_ood)}", f"{_pct(d)} [{_pct(lo)}, {_pct(hi)}]",
+                       "" if paper is None else str(paper)])
+        g.csv_rows.append({"method": m, "task": t, "n_id": c_id.n, "k_id": c_id.k, "n_ood": c_ood.n, "k_ood": c_ood.k,
+                           "drop": round(d, 4), "newcombe_lo": round(lo, 4), "newcombe_hi": round(hi, 4),
+                           "paper_drop": "" if paper is None else paper, "stale": int(c_id.stale or c_ood.stale)})
+    g.notes.append("drop = ID rate − OOD rate in points; an interval above 0 says the method degrades out of distribution "
+                   "beyond chance. * and † as in Table I.")
+    return g
+
+
 def cells_grid(cells: dict[tuple, Cell]) -> Grid:
     g = Grid("cells", "Every cell with records", ["Method", "Task", "Setting", "n", "Success % [95 % CI]", "Avg Len",
                                                   "median steps", "failures", "revisions"])
@@ -432,7 +457,7 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
     if not cells and read.records:
         pre += f" No records at base seed {base_seed}; records exist at base seed(s) {seeds}: `bench tables --seed {seeds[0]}`."
     grids = [paper_grid(t, cells) for t in TABLES.values()]
-    grids += [stages_grid(cells), comparisons_grid(cells), claims_grid(cells), cells_grid(cells)]
+    grids += [stages_grid(cells), comparisons_grid(cells), claims_grid(cells), ood_drop_grid(cells), cells_grid(cells)]
     if only:
         grids = [g for g in grids if g.key in only]
     written = []

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from bench.records import RecordWriter, read_records
-from bench.stats import mcnemar_exact, wilson
+from bench.stats import mcnemar_exact, newcombe_diff, wilson
 from bench.tables import write_tables
 
 
@@ -49,6 +49,12 @@ def test_wilson_and_mcnemar_known_values():
     assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
     lo, hi = wilson(50, 50)
     assert lo == pytest.approx(0.9287, abs=1e-4) and hi == 1.0
+    # Newcombe (1998), Table II, method 10: examples (a), (b), (d), (e), (f)
+    for (k1, n1, k2, n2), want in {(56, 70, 48, 80): (0.0524, 0.3339), (9, 10, 3, 10): (0.1705, 0.8090),
+                                   (5, 56, 0, 29): (-0.0381, 0.1926), (0, 10, 0, 20): (-0.1611, 0.2775),
+                                   (10, 10, 0, 20): (0.6791, 1.0)}.items():
+        assert newcombe_diff(k1, n1, k2, n2) == pytest.approx(want, abs=1e-4)
+    assert newcombe_diff(3, 10, 0, 0) == (-1.0, 1.0)
     assert mcnemar_exact(5, 1) == pytest.approx(0.21875)  # 2 · (1 + 6) / 64
     assert mcnemar_exact(10, 0) == pytest.approx(2 / 1024)
     assert mcnemar_exact(0, 0) == 1.0
@@ -78,6 +84,9 @@ def test_tables_from_hand_made_records(tmp_path):
     # Table I, hang_cup ood: MT3 7/10 with one config, and 5 more records of another config (not merged)
     recs += [_rec("mt3", "hang_cup", "ood", "ood", i, i < 7) for i in range(10)]
     recs += [_rec("mt3", "hang_cup", "ood", "ood", i, False, method_hash="m2") for i in range(5)]
+    # ID → OOD drop, hang_cup: ACT 9/10 in id, 7/10 in ood
+    recs += [_rec("act", "hang_cup", "id", "id", i, i < 9) for i in range(10)]
+    recs += [_rec("act", "hang_cup", "ood", "ood", i, i < 7) for i in range(10)]
     # a record at the tuning seed must not enter the published tables
     recs += [_rec("act", "pnp_box", "ood", "ood", 0, True, base_seed=0)]
     _write(res, recs)
@@ -122,6 +131,12 @@ def test_tables_from_hand_made_records(tmp_path):
     comp = list(csv.DictReader(open(res / "tables" / "comparisons.csv")))
     pair = next(r for r in comp if {r["a"], r["b"]} == {"sid-closed", "sid-open"})
     assert pair["pairs"] == "10" and float(pair["p_mcnemar"]) == pytest.approx(mcnemar_exact(7, 0))
+
+    drop = next(r for r in csv.DictReader(open(res / "tables" / "ood_drop.csv")) if r["method"] == "act")
+    assert (drop["k_id"], drop["k_ood"], float(drop["drop"])) == ("9", "7", pytest.approx(0.2))
+    assert (float(drop["newcombe_lo"]), float(drop["newcombe_hi"])) == pytest.approx(newcombe_diff(9, 10, 7, 10), abs=1e-4)
+    assert drop["paper_drop"] == "52"  # Table I: ACT hang_cup 52 ID, 0 OOD
+    assert not any(r["method"] == "mt3" for r in csv.DictReader(open(res / "tables" / "ood_drop.csv")))  # no ID cell
 
     stages = (res / "tables" / "stages.md").read_text()
     assert "box/open_box 30" in stages and "0.90 / 3" in stages  # SID-O on pnp_box: 3/10 through 3 stages
