@@ -379,8 +379,10 @@ def ood_drop_grid(cells: dict[tuple, Cell]) -> Grid:
         g.csv_rows.append({"method": m, "task": t, "n_id": c_id.n, "k_id": c_id.k, "n_ood": c_ood.n, "k_ood": c_ood.k,
                            "drop": round(d, 4), "newcombe_lo": round(lo, 4), "newcombe_hi": round(hi, 4),
                            "paper_drop": "" if paper is None else paper, "stale": int(c_id.stale or c_ood.stale)})
-    g.notes.append("drop = ID rate − OOD rate in points; an interval above 0 says the method degrades out of distribution "
-                   "beyond chance. * and † as in Table I.")
+        g.notes += _cell_notes(c_id) + _cell_notes(c_ood)
+    g.notes.insert(0, "drop = ID rate − OOD rate in points; an interval above 0 says the method degrades out of "
+                      "distribution beyond chance. * : records of other configs left out; † : recorded on an earlier "
+                      "scene or method config (notes below).")
     return g
 
 
