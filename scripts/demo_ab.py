@@ -85,12 +85,12 @@ def main(argv: list[str] | None = None) -> int:
     for c in checkouts:
         if not (c / "bench" / "demos.py").exists():
             raise SystemExit(f"demo_ab: {c} is not a checkout of this project")
+    revs = [subprocess.run(["git", "-C", str(c), "rev-parse", "--short", "HEAD"], capture_output=True,
+                           text=True).stdout.strip() for c in checkouts]
     with tempfile.TemporaryDirectory(prefix="demo_ab_") as tmp:
         for r in range(args.rounds):
-            for i, c in enumerate(checkouts):
+            for i, (c, rev) in enumerate(zip(checkouts, revs)):
                 per_demo, parts = run_once(c, args.task, args.n, Path(tmp), f"r{r}_{i}")
-                rev = subprocess.run(["git", "-C", str(c), "rev-parse", "--short", "HEAD"],
-                                     capture_output=True, text=True).stdout.strip()
                 detail = ", ".join(f"{k} {v:.2f}" for k, v in parts.items())
                 print(f"round {r} {'AB'[i]} {rev}: {per_demo:.2f} s a demo under cProfile ({detail})", flush=True)
     return 0
