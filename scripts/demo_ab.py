@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
                            text=True).stdout.strip() for c in checkouts]
     with tempfile.TemporaryDirectory(prefix="demo_ab_") as tmp:
         for r in range(args.rounds):
-            for i, (c, rev) in enumerate(zip(checkouts, revs)):
+            for i, (c, rev) in enumerate(zip(checkouts, revs, strict=True)):
                 per_demo, parts = run_once(c, args.task, args.n, Path(tmp), f"r{r}_{i}")
                 detail = ", ".join(f"{k} {v:.2f}" for k, v in parts.items())
                 print(f"round {r} {'AB'[i]} {rev}: {per_demo:.2f} s a demo under cProfile ({detail})", flush=True)
