@@ -92,7 +92,13 @@ class SIDConfig:
     in_hand_max_rot: float = 0.0
 
     # ---------------------------------------------------------------- policy (§III-D)
-    n_target_points: int = 128  # per sample, of the stage's target segment   # CPU budget
+    # Target points per sample, resampled with replacement from the 256 wrist points a demo frame
+    # stores a segment (bench/demos.py:WRIST_POINTS). 128 until session 45 (a CPU-budget choice); 256
+    # since: on base seed 0, 20 paired trials, sid-closed ood hang_cup 17/20 against 11/20 (6 won 0
+    # lost; every "terminated" hang gone: the rack's peg is a thin part of the rack's segment),
+    # pour_water 15/20 against 12/20 (4 / 1), hang_tape 14/20 against 14/20 (2 / 2) (results/sid/target_points/README.md).
+    # Training ≈ 20–30 % longer (hang_cup 826 s against 697 s on 2 cores).
+    n_target_points: int = 256  # per sample, of the stage's target segment
     n_hand_points: int = 32  # of the gripper, and as many of a grasped object  # CPU budget
     horizon: int = 16  # H, action chunk (DP / ACT use 16–100; 16 = 0.8 s at 20 Hz)
     n_exec: int = 8  # chunk steps executed before the next query (closed loop re-checks p_ID then)
