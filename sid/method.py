@@ -255,6 +255,14 @@ class SIDClosedNoAug(_SID):
     overrides = {"n_aug_trajectories": 0}
 
 
+class SIDOpenNoAug(SIDOpen):
+    name = "sid-open-noaug"
+    description = "ablation: SID open-loop trained without egocentric augmentation (shares sid-closed-noaug's checkpoint)"
+    # the open loop has no p_ID rerouting: it shows what the augmentation buys a policy that nothing
+    # hands back to the field once it drifts (the closed loop's retries hide part of it, session 48)
+    overrides = {**SIDOpen.overrides, "n_aug_trajectories": 0}
+
+
 class SIDClosedNoField(_SID):
     name = "sid-closed-nofield"
     description = "ablation: SID closed-loop with the motion field switched off (the policy starts at the look pose)"
