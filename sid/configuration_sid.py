@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-TERM_FROM = ("first", "chunk", "ensemble", "patience")  # SIDConfig.term_from, each explained there
+TERM_FROM = ("first", "chunk", "ensemble", "patience", "ensemble-but-last")  # SIDConfig.term_from, each explained there
 GRIPPER_LEVELS = ("demos", "binary")
 FLOW_INITS = ("noise", "zero")  # SIDConfig.flow_init
 RECOVERY_TURNS_WHEN = ("always", "holding")  # SIDConfig.recovery_turns_when
@@ -160,6 +160,10 @@ class SIDConfig:
     # 0, 10 trials on each of the 8 cells: 46/80 vs 43/80 with "first" (multi_pnp_box 7/10 vs 4/10,
     # 3 won, 0 lost; 72 of the 80 episodes identical). sid-open keeps "first" (SIDOpen: its loop has
     # no field to slide back to; patience not measured there).
+    # "ensemble-but-last" = "ensemble" on every stage but the task's last, "patience" on the last: on the
+    # 256-point checkpoints multi_pnp_box's open_box loop outlasts the patience (seed 0: 4/20 with
+    # "patience", 18/20 with "ensemble"), while "ensemble" ends hang_cup's final hang early (12/20 vs
+    # 17/20); results/sid/term_256/README.md. Not the default (measured there, session 48).
     term_from: str = "patience"
     term_patience: int = 8  # queries in a row (one step each, 0.4 s at 20 Hz); hang_tape's true-end loop ran 5
     # Hysteresis of the gripper command: a switch to another level needs the sampled value more than

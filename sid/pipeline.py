@@ -226,7 +226,7 @@ class SIDController:
                 if self.mode == "field":
                     return None
             return self._query(c, width, ee)
-        if cfg.term_from == "patience" and self.term_loop[1] > 0 and self.term_loop[0] == (self.t, self.stage):
+        if self._term_rule() == "patience" and self.term_loop[1] > 0 and self.term_loop[0] == (self.t, self.stage):
             # the last query planned this stage's end for this very step: the policy keeps the stage
             # while the loop lasts (the field would slide back from the end; see SIDConfig.term_from)
             self.stats.loop_holds += 1
@@ -257,18 +257,25 @@ class SIDController:
         self.mode = "recovery"
         return None
 
+    def _term_rule(self) -> str:
+        """SIDConfig.term_from for the stage running now ("ensemble-but-last" resolves per stage)."""
+        if self.cfg.term_from != "ensemble-but-last":
+            return self.cfg.term_from
+        return "patience" if self.stage == len(self.keys) - 1 else "ensemble"
+
     def _query(self, c, width: float, ee: np.ndarray) -> dict:
         chunk = np.array(self.policy_fn(c, width, self.stage, self._progress(ee)), dtype=np.float64)
         self.slid = False
         self.stats.policy_queries += 1
-        if self.cfg.term_from == "ensemble" and self.term_ahead is not None and self.term_ahead[0] == (self.t, self.stage):
+        rule = self._term_rule()
+        if rule == "ensemble" and self.term_ahead is not None and self.term_ahead[0] == (self.t, self.stage):
             # the chunk before this one ran to its end just now and predicted this step's termination too
             chunk[0, TERM_DIM] = 0.5 * (chunk[0, TERM_DIM] + self.term_ahead[1])
         queue = list(chunk[: self.cfg.n_exec])
-        if self.cfg.term_from != "chunk":  # see SIDConfig.term_from: a planned end cuts the chunk there
+        if rule != "chunk":  # see SIDConfig.term_from: a planned end cuts the chunk there
             later = [k for k in range(1, len(queue)) if queue[k][TERM_DIM] > self.cfg.eps_term]
             queue = queue[: later[0]] if later else queue
-        if self.cfg.term_from == "patience":  # queries in a row that each planned the end at step 1, not 0
+        if rule == "patience":  # queries in a row that each planned the end at step 1, not 0
             at, run = self.term_loop
             run = (run if at == (self.t, self.stage) else 0) + 1 if later[:1] == [1] else 0
             self.term_loop = ((self.t + 1, self.stage), run)

@@ -492,6 +492,25 @@ def test_patient_termination_ends_the_loop_only():
         SIDConfig(term_from="last")
 
 
+def test_ensemble_but_last_ensembles_every_stage_but_the_tasks_last():
+    """term_from="ensemble-but-last": in the one-step-from-the-end loop the first of two stages ends at
+    its 2nd query (ensemble), the last at its term_patience-th (patience)."""
+    ee = _pose(p=(0.3, 0.0, 0.4))
+    s = _Script(field_norms=[0.01, 0.01], p_ids=[], terms=[])
+
+    def looping(c, width, stage, progress, s=s):
+        chunk = s.policy(c, width, stage, progress)
+        chunk[0, 10], chunk[1:, 10] = 0.4, 0.8
+        return chunk
+
+    cfg = replace(SIDConfig(), term_from="ensemble-but-last", term_patience=4)
+    ctrl = SIDController(cfg, False, ["a", "b"], s.canon, s.field, looping, s.p_id)
+    outs = [ctrl.act(_obs(ee)) for _ in range(40)]
+    queries = [stage for kind, stage in s.log if kind == "policy"]
+    assert queries.count(0) == 2 and queries.count(1) == 4  # stage "a" by ensemble, "b" by patience
+    assert [o["terminate"] for o in outs].count(True) >= 1 and ctrl.mode == "done"
+
+
 def test_patient_termination_keeps_the_policy_on_while_the_loop_lasts():
     """Closed loop, term_from="patience": while each query plans the end one step ahead, p_ID is not
     consulted and the field does not run (it would slide back from the stage's end); "first" hands
