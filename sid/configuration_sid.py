@@ -160,11 +160,14 @@ class SIDConfig:
     # 0, 10 trials on each of the 8 cells: 46/80 vs 43/80 with "first" (multi_pnp_box 7/10 vs 4/10,
     # 3 won, 0 lost; 72 of the 80 episodes identical). sid-open keeps "first" (SIDOpen: its loop has
     # no field to slide back to; patience not measured there).
-    # "ensemble-but-last" = "ensemble" on every stage but the task's last, "patience" on the last: on the
-    # 256-point checkpoints multi_pnp_box's open_box loop outlasts the patience (seed 0: 4/20 with
-    # "patience", 18/20 with "ensemble"), while "ensemble" ends hang_cup's final hang early (12/20 vs
-    # 17/20); results/sid/term_256/README.md. Not the default (measured there, session 48).
-    term_from: str = "patience"
+    # "ensemble-but-last" (the default since session 48) = "ensemble" on every stage but the task's last,
+    # "patience" on the last: on the 256-point checkpoints multi_pnp_box's open_box loop outlasts the
+    # patience (seed 0, ood, 20 trials: 4/20 with "patience", 18/20 with "ensemble"), while "ensemble"
+    # ends hang_cup's final hang early (12/20 vs 17/20). "ensemble-but-last" on all six tasks, seed 0,
+    # ood, 20 paired trials each against "patience": multi_pnp_box 18 vs 4, hang_cup 16 vs 17, pour_water
+    # 15 vs 15, hang_tape 14 vs 14, pnp_box 20 vs 20, open_drawer (one stage) the same by construction:
+    # 15 won, 2 lost (results/sid/term_256/README.md).
+    term_from: str = "ensemble-but-last"
     term_patience: int = 8  # queries in a row (one step each, 0.4 s at 20 Hz); hang_tape's true-end loop ran 5
     # Hysteresis of the gripper command: a switch to another level needs the sampled value more than
     # band past the midpoint between the two levels; 0 = plainly the nearest level (sid/pipeline.py:

@@ -553,7 +553,9 @@ def test_progress_input_follows_the_policys_own_close_and_resets_per_stage():
         chunk[:, 10] = 1.0 if len(queries) == 3 else 0.0  # stage 0 ends at its third query
         return chunk
 
-    ctrl = SIDController(replace(SIDConfig(), n_exec=2), False, ["a", "b"], s.canon, s.field, policy, s.p_id)
+    # term_from "first": the stage ends at the very query that says so ("ensemble" would wait one step more)
+    cfg = replace(SIDConfig(), n_exec=2, term_from="first")
+    ctrl = SIDController(cfg, False, ["a", "b"], s.canon, s.field, policy, s.p_id)
     ee0 = _pose(p=(0.3, 0.0, 0.4))
     ctrl.act(_obs(ee0))  # slide (converged) → first query, its open command
     assert ctrl.T_close is None
