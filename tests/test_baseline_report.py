@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from script_loader import load_script
 
-_spec = importlib.util.spec_from_file_location("baseline_report", Path(__file__).parents[1] / "scripts" / "baseline_report.py")
-baseline_report = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(baseline_report)
+baseline_report = load_script("baseline_report")
 
 
 def test_flatness_compares_the_two_halves_of_the_last_fifth():

@@ -3,16 +3,12 @@ placement, and whether the arm's IK reaches it."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
+from script_loader import load_script
 
 from tasks.geometry import so3_exp
 
-_spec = importlib.util.spec_from_file_location("demo_reach", Path(__file__).parents[1] / "scripts" / "demo_reach.py")
-dr = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(dr)
+dr = load_script("demo_reach")
 
 
 def _pose(rotvec, p) -> np.ndarray:

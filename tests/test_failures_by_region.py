@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
+from script_loader import load_script
 
-_spec = importlib.util.spec_from_file_location("failures_by_region", Path(__file__).parents[1] / "scripts" / "failures_by_region.py")
-fbr = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(fbr)
+fbr = load_script("failures_by_region")
 
 
 def _rec(trial: int, y: float, success: bool, reason: str | None = None, ik: int = 0) -> dict:

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+from script_loader import load_script
 
-_spec = importlib.util.spec_from_file_location("pair_configs", Path(__file__).parents[1] / "scripts" / "pair_configs.py")
-pair_configs = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(pair_configs)
+pair_configs = load_script("pair_configs")
 
 
 def _rec(h: str, trial: int, success: bool, steps: int, env: str = "e1") -> dict:

@@ -9,12 +9,10 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import gymnasium as gym
 import numpy as np
 from scipy.spatial import cKDTree
+from script_loader import load_script
 
 import tasks
 from bench.observations import observe_proprio, observe_wrist_cloud
@@ -86,9 +84,7 @@ def test_executed_field_step_moves_the_object_in_camera_to_x_next(pnp_env):
     assert np.rad2deg(rotation_angle(got[:3, :3].T @ x_next[:3, :3])) < 1.0
 
 
-_spec = importlib.util.spec_from_file_location("erosion_check", Path(__file__).parents[1] / "scripts" / "erosion_check.py")
-erosion_check = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(erosion_check)
+erosion_check = load_script("erosion_check")
 
 
 def test_erosion_of_rendered_segments_matches_the_renderer_mask():

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
+from script_loader import load_script
 
-_spec = importlib.util.spec_from_file_location("stage_retries", Path(__file__).parents[1] / "scripts" / "stage_retries.py")
-sr = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sr)
+sr = load_script("stage_retries")
 
 
 def _rec(stages: list[bool], handovers: list[list], reason: str | None = None) -> dict:
