@@ -69,8 +69,10 @@ def model_ratio(l_inf: float, c: float, a: float, steps: float) -> float:
 def steps_to_ratio(l_inf: float, c: float, a: float, target: float, start: float) -> float | None:
     """The smallest budget ≥ ``start`` (doubling, then bisection) whose fitted ratio reaches ``target``;
     None when L∞ = 0 (the ratio of a pure power law does not depend on the budget)."""
-    if l_inf <= 0 or model_ratio(l_inf, c, a, start) >= target:
-        return None if l_inf <= 0 else start
+    if l_inf <= 0:
+        return None
+    if model_ratio(l_inf, c, a, start) >= target:
+        return start
     lo, hi = start, start
     while model_ratio(l_inf, c, a, hi) < target:
         lo, hi = hi, hi * 2
@@ -92,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         curve, ck = rep["curve"], rep["checkpoint"]
         s_per_step = ck["train_s"] / ck["steps"]
         ratios = " | ".join(f"{prefix_ratio(curve, fr):.3f}" for fr in FRACTIONS)
-        fit, need = "", ""
+        fit, need = "— (cosine schedule)", "— | —"
         if rep["method"] == "act":
             l_inf, c, a = fit_power_law(curve)
             head_part = [p for p in curve if p[0] <= curve[-1][0] * 0.75]
@@ -103,10 +105,8 @@ def main(argv: list[str] | None = None) -> int:
                 n = steps_to_ratio(l_inf, c, a, target, float(ck["steps"]))
                 cells.append("never" if n is None else f"{n:,.0f} steps ≈ {n * s_per_step / 60:,.0f} min")
             need = " | ".join(cells)
-        else:
-            need = "— | —"
         rows.append(f"| {rep['method']} | {path.name[:-len('_report.json')]} | {ck['steps']} | "
-                    f"{ck['train_s'] / 60:.0f} | {ratios} | {fit or '— (cosine schedule)'} | {need} |")
+                    f"{ck['train_s'] / 60:.0f} | {ratios} | {fit} | {need} |")
     head = ("| method | report | steps | train min | " + " | ".join(f"ratio at {int(f * 100)} %" for f in FRACTIONS)
             + " | fit (ACT); its ratio at 100 % from the first 75 % | " + " | ".join(f"budget for ratio ≥ {t}" for t in TARGETS) + " |")
     text = "\n".join([
