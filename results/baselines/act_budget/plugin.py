@@ -1,9 +1,8 @@
 """Session 50 experiment (issue 6's flatness rule): ACT with a 12 000-step budget instead of
 ACTConfig.train_steps = 8000, everything else ACT's default. ACT trains at a constant learning rate
-(the official imitate_episodes.py has no schedule), so its first 8000 steps re-run the default (up to float
-round-off) and
-the question is only whether the loss flattens over the last 20 % of a longer run that still fits
-the issue's 90-min cap (hang_cup: 0.417 s a step alone, 12 000 steps ≈ 83 min).
+(the official imitate_episodes.py has no schedule), so its first 8000 steps re-run the default (up to
+float round-off) and the question is only whether the loss flattens over the last 20 % of a longer
+run that still fits the issue's 90-min cap (hang_cup: 0.417 s a step alone, 12 000 steps ≈ 83 min).
 results/baselines/flatness.md (`python scripts/flatness_extrapolation.py`) is what suggested it."""
 from dataclasses import replace
 
