@@ -1,4 +1,4 @@
-"""The imitation baselines of the paper's tables as methods (DESIGN.md §8): ACT (``act``) and DP3
+"""The imitation baselines of the paper's tables as methods (docs/design.md §8): ACT (``act``) and DP3
 (``dp3``), trained on 100 expert demos from the ID region and evaluated on the ``@id`` streams.
 
 Both keep normalisation apart from the network: statistics are computed from the demos at training

@@ -109,7 +109,7 @@ def cmd_run(args) -> int:
     except EvaluationError as e:
         raise UsageError(str(e)) from None
     if not args.json:
-        how = "--stream given" if args.stream else "paper rule, DESIGN.md §6: ID-trained methods @id, the others @workspace"
+        how = "--stream given" if args.stream else "paper rule, docs/design.md §6: ID-trained methods @id, the others @workspace"
         print(f"[{args.task} {args.setting}] streams ({how}): {rule}; {trials} trials, base seed {args.seed}, "
               f"profile {profile.name}, {args.workers} worker(s)", file=sys.stderr)
 

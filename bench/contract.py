@@ -1,4 +1,4 @@
-"""The method contract (DESIGN.md §9): the one small module a method imports.
+"""The method contract (docs/design.md §9): the one small module a method imports.
 
 A method is a class with
 
@@ -8,7 +8,7 @@ A method is a class with
 - ``demos``: a :class:`DemoRequest` (how many expert demonstrations, from which placement region),
   or ``None``;
 - ``eval_streams``: the episode streams it is evaluated on in ``dynamic`` and ``clutter``
-  (DESIGN.md §6: methods trained on ID-region demos only run ``@id``; the others ``@workspace``);
+  (docs/design.md §6: methods trained on ID-region demos only run ``@id``; the others ``@workspace``);
 - ``config()``: everything that defines it (hashed into every record's key), and
   ``train_config()``: the part that defines its training (methods with equal train configs and
   ``train_group`` share one checkpoint, e.g. SID-open and SID-closed);
@@ -115,7 +115,7 @@ class Method:
     demos: ClassVar[DemoRequest | None] = None
     eval_streams: ClassVar[tuple[str, ...]] = ("workspace",)
     privileged: ClassVar[bool] = False  # reads simulator state (the expert); never a learned method
-    perception: ClassVar[str] = "n/a"  # how it perceives (recorded in every episode; DESIGN.md §7)
+    perception: ClassVar[str] = "n/a"  # how it perceives (recorded in every episode; docs/design.md §7)
     train_group: ClassVar[str] = ""  # methods with the same group and train_config share a checkpoint
 
     def config(self) -> dict:

@@ -1,5 +1,5 @@
 """Demonstrations: successful scripted-expert episodes recorded into ManiSkill trajectory files
-(DESIGN.md §4, §6; SID paper §III-A, Appendix B).
+(docs/design.md §4, §6; SID paper §III-A, Appendix B).
 
 A demo set is ``<cache>/demos/<task>/<id>/trajectory.{h5,json}`` plus ``meta.json``. The ``.h5`` /
 ``.json`` pair is ManiSkill's own format, written by ManiSkill's ``RecordEpisode`` (actions, env
@@ -18,7 +18,7 @@ control step t (the observation before action t), so no method re-renders a demo
   index of the grasped key or −1. Attribute ``labels``: the segment names. ``wrist/image``
   (T, 128, 128, 3) uint8: the wrist camera's RGB image, block-averaged from its 384² (for image
   policies: ACT).
-- ``T_ee_c`` (4, 4): the hand–eye transform T^{ee}_c (DESIGN.md §3), constant per episode.
+- ``T_ee_c`` (4, 4): the hand–eye transform T^{ee}_c (docs/design.md §3), constant per episode.
 - ``obj_in_cam`` (T, K, 4, 4): ground-truth T^c_obj of every object key (camera = wrist, OpenCV).
 - ``ee_pose`` (T, 4, 4): the TCP pose in the robot base (measured); ``qpos`` (T, 9);
   ``gripper_width`` (T,) m.

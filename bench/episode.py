@@ -5,7 +5,7 @@ disturbances; ``run_episode`` resets it to the episode's seed, steps a policy un
 succeeds, the policy terminates, the step budget runs out or the episode fails (physics blow-up,
 object off the table, policy exception), and returns an :class:`EpisodeResult`.
 
-Success is counted in stage order (DESIGN.md §5: CALVIN's consecutive stages): stage k is credited only at a step where stages
+Success is counted in stage order (docs/design.md §5: CALVIN's consecutive stages): stage k is credited only at a step where stages
 < k already are, and the episode succeeds once every stage is credited and the task's final check
 holds. A policy can reach the goal state out of order (pnp_box: the object dropped through the
 half-open flap, the flap pushed open afterwards); that is not a success, but the first step at which

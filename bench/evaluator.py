@@ -1,7 +1,7 @@
 """The evaluator: runs methods on (task, setting) cells through the one episode loop and writes a
-record per finished episode (DESIGN.md §9–§10).
+record per finished episode (docs/design.md §9–§10).
 
-- Streams follow the paper's rule (DESIGN.md §6): a method runs the streams of the setting it
+- Streams follow the paper's rule (docs/design.md §6): a method runs the streams of the setting it
   declares in ``eval_streams``; episode i of a stream has the same seed, hence the same initial
   state and disturbance, for every method.
 - Records go to ``<results>/runs/<task>_<setting>_seed<S>_<profile>/episodes.jsonl``; a rerun skips
@@ -60,7 +60,7 @@ def default_methods(setting: str) -> list[str]:
 
 
 def streams_for(method, setting: str) -> list[str]:
-    """The streams of ``setting`` that ``method`` is evaluated on (DESIGN.md §6)."""
+    """The streams of ``setting`` that ``method`` is evaluated on (docs/design.md §6)."""
     from tasks.settings import get_setting
 
     streams = list(get_setting(setting).streams)

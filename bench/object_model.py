@@ -1,4 +1,4 @@
-"""The object models a pose estimator is given (FoundationPose gets a CAD mesh; DESIGN.md §7).
+"""The object models a pose estimator is given (FoundationPose gets a CAD mesh; docs/design.md §7).
 
 ``object_model(env, key)`` samples the surfaces of all the bodies of an object key (``object_parts``:
 e.g. the box's body *and* its flap) in the frame of the key's main body, articulated parts at their

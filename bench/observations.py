@@ -1,6 +1,6 @@
 """What a policy can observe, by name. A method lists the names it needs (``Method.observations``)
 and the evaluator captures only those, when the policy is asked for an action (rendering is the
-CPU bottleneck; DESIGN.md §3).
+CPU bottleneck; docs/design.md §3).
 
 - ``state``: the env's ``state_dict`` observation (privileged; the expert's).
 - ``proprio``: joint positions, the EE (TCP) pose in the robot base, the gripper width.
@@ -8,13 +8,13 @@ CPU bottleneck; DESIGN.md §3).
   a label per point (index into ``labels`` = the task's object keys, then ``gripper``; points of
   neither are dropped), which key is grasped, and the hand–eye transform T^{ee}_c. Segmentation
   is the renderer's ground truth (perception mode ``oracle-seg``); corrupted modes are a method's
-  own business (DESIGN.md §7). In ``clutter`` the distractors' points come separately
+  own business (docs/design.md §7). In ``clutter`` the distractors' points come separately
   (``distractor_points``, ``distractor_label`` = index into the active distractors,
   ``distractor_lookalike``: which of them have a target's size), for a segmentation-corruption
   model that confuses a target with a look-alike.
 - ``object_poses``: ground-truth T^c_obj of every object key and of every active distractor in
   the wrist camera's frame, and the camera's intrinsics. Privileged: the stand-in a pose
-  estimator (e.g. SID's ``noisy-oracle``, DESIGN.md §7) reads, adding its declared noise model;
+  estimator (e.g. SID's ``noisy-oracle``, docs/design.md §7) reads, adding its declared noise model;
   a method using it says so in its ``perception`` mode.
 - ``wrist_rgb``: the wrist camera's RGB image; ``wrist_rgb_small``: the same as the demos store
   it (``wrist/image``), block-averaged to ``WRIST_IMAGE_SIZE``².

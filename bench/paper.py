@@ -1,4 +1,4 @@
-"""The SID paper's tables and stated orderings, as data (`../shared/paper/sid-paper.tex`).
+"""The SID paper's tables and stated orderings, as data (the SID paper, Tables I–III and its appendix).
 
 Numbers are success rates in % over 50 real-robot trials (Tables I–III). ``None`` is the paper's
 "N/A" (Ret-BC, MT3 and SID are not evaluated in ID in Table I). Methods are named by our registry
@@ -16,7 +16,7 @@ PAPER_LABEL = {"act": "ACT", "dp3": "DP3", "pi0.5": "π0.5", "ret-bc": "Ret-BC",
                "sid-closed": "SID-C", "expert": "Expert (ours, privileged)"}
 NOT_REIMPLEMENTED = {"pi0.5": "not reimplemented (VLA pretrained on non-public data)"}
 TRAINING_DEMOS = {"act": 100, "dp3": 100, "pi0.5": 100, "ret-bc": 10, "mt3": 10, "sid-open": 2, "sid-closed": 2}
-ID_TRAINED = ("act", "dp3", "pi0.5")  # evaluated @id in dynamic and clutter (paper, Q2; DESIGN.md §6)
+ID_TRAINED = ("act", "dp3", "pi0.5")  # evaluated @id in dynamic and clutter (paper, Q2; docs/design.md §6)
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ TABLE_ALIASES = {"I": "table1_static", "II": "table2_dynamic", "III": "table3_cl
 
 
 def paper_stream(method: str, setting: str) -> str:
-    """The episode stream a paper-table cell is read from (DESIGN.md §6's paper rule)."""
+    """The episode stream a paper-table cell is read from (docs/design.md §6's paper rule)."""
     if setting in ("id", "ood"):
         return setting
     return "id" if method in ID_TRAINED else "workspace"

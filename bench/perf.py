@@ -1,4 +1,4 @@
-"""``bench perf``: the performance probe (DESIGN.md §3; issue 2 item 6).
+"""``bench perf``: the performance probe (docs/design.md §3; issue 2 item 6).
 
 Measures in one run, on this machine:
 - physics-only control steps/s (no rendering; the expert's actions on pnp_box),

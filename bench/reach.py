@@ -2,7 +2,7 @@
 
 Used by ``scripts/reach_check.py`` (the expert's path per episode), ``scripts/demo_reach.py`` (the
 demos' object-relative path replayed at an episode's placement) and the placement-rule tests: a
-region is "reachable" (DESIGN.md §6) when the expert's planned targets are, not only when the
+region is "reachable" (docs/design.md §6) when the expert's planned targets are, not only when the
 expert eventually succeeds by pressing against its reach limit.
 """
 

@@ -1,4 +1,4 @@
-"""Per-episode records (DESIGN.md §10): one JSON line per finished episode, appended with a single
+"""Per-episode records (docs/design.md §10): one JSON line per finished episode, appended with a single
 ``write`` and fsync'd, so a killed run loses at most the episode in flight. A torn last line (a
 kill mid-write, a full disk) is skipped and reported by the reader, and sealed with a newline
 before the next append so it never swallows the next record.

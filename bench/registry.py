@@ -1,7 +1,7 @@
 """Finding methods: by registered name (the ``sid_bench.methods`` entry point group — the project's
 own methods register there exactly like a third-party package's), or by a ``module:Class`` /
 ``path/to/file.py:Class`` spec given on the command line. ``bench`` never imports ``sid/`` or
-``baselines/`` by name (DESIGN.md §9).
+``baselines/`` by name (docs/design.md §9).
 """
 
 from __future__ import annotations

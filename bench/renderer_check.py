@@ -1,6 +1,6 @@
 """Is SAPIEN's Vulkan renderer usable here? One clear message naming the fix, not a traceback.
 
-On a CPU-only machine SAPIEN renders through Mesa's lavapipe, which must be ≥ 24.3 (DESIGN.md §3).
+On a CPU-only machine SAPIEN renders through Mesa's lavapipe, which must be ≥ 24.3 (docs/design.md §3).
 ``python -m bench.renderer_check`` exits 0 when rendering works, 1 with the fix otherwise.
 """
 

@@ -1,5 +1,5 @@
 """Episode seeds: a pure function of (task, setting, stream, episode index, base seed), never of a
-global RNG, so episode i of a stream is the same for every method and every run (DESIGN.md §6)."""
+global RNG, so episode i of a stream is the same for every method and every run (docs/design.md §6)."""
 
 from __future__ import annotations
 

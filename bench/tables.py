@@ -1,4 +1,4 @@
-"""``bench tables``: the paper's tables regenerated from per-episode records only (DESIGN.md §10).
+"""``bench tables``: the paper's tables regenerated from per-episode records only (docs/design.md §10).
 
 Writes into ``<results>/tables/`` (Markdown, LaTeX, CSV each) and ``<results>/figures/`` (PNG):
 

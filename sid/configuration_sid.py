@@ -5,7 +5,7 @@ names σ_p, σ_r, η(d) ∝ d clipped, α, ε_field, ε_term, ε_ID, ε_pose, H,
 count, a decaying ID schedule and a disjoint outer OOD range. Every other value below is ours,
 chosen for this benchmark's geometry (20 Hz control, a wrist camera 10–50 cm from its targets,
 ``pd_ee_pose`` steps of ≤ 15 mm) and for training on 2 CPU cores; each says why. Values marked
-``# CPU budget`` are smaller than we would use on a GPU. Tune only on base seed 0 (DESIGN.md §6).
+``# CPU budget`` are smaller than we would use on a GPU. Tune only on base seed 0 (docs/design.md §6).
 """
 
 from __future__ import annotations
@@ -187,7 +187,7 @@ class SIDConfig:
     gripper_levels: str = "demos"
     eps_id: float = 0.5  # p_ID is a calibrated-ish probability from BCE
     eps_pose: float = 0.3  # pose score below this → Recovery (the noisy oracle's dropout level)
-    max_recoveries: int = 3  # per stage (DESIGN.md §7)
+    max_recoveries: int = 3  # per stage (docs/design.md §7)
     # Closed loop only (ours, not in Alg. 2; False = the paper): a stage's first decision slides with
     # the field whatever p_ID says, as the open loop always does, and p_ID routes from the stage's
     # first policy chunk on. Why: hang_cup `id`, seed 0, the closed loop skipped the field at the look
@@ -240,7 +240,7 @@ class SIDConfig:
     look_speed: float = 0.015  # m / step when returning to the look pose (the expert's transit speed)
     look_turn: float = 0.10  # rad / step
 
-    # ---------------------------------------------------------------- perception (DESIGN.md §7)
+    # ---------------------------------------------------------------- perception (docs/design.md §7)
     perception: str = "noisy-oracle"
     # The perception model's revision (sid/perception.py), in the method config so records of an
     # earlier model get another method hash and are never merged with newer ones. 2 (session 27):

@@ -1,5 +1,5 @@
 """SID as benchmark methods: ``sid-open`` (Alg. 1) and ``sid-closed`` (Alg. 2), trained once from 2
-ID-region demos per task and sharing that checkpoint (DESIGN.md §9).
+ID-region demos per task and sharing that checkpoint (docs/design.md §9).
 
 Training (``bench train --method sid-closed --task T``) fits the motion field and the policy with
 its ID head (sid/training.py) and writes ``<cache>/checkpoints/sid/<task>-<key>/`` with
@@ -29,7 +29,7 @@ from sid.perception import Canonicaliser, lookalike_targets
 from sid.pipeline import BINARY_LEVELS, SIDController
 from sid.training import Omega, build_policy, demo_states, field_input, fit_omega, ood_start_views, train_field, train_policy
 
-CORRUPTED_SETTINGS = ("clutter", "dynamic")  # DESIGN.md §7: segmentation corruption ON there
+CORRUPTED_SETTINGS = ("clutter", "dynamic")  # docs/design.md §7: segmentation corruption ON there
 
 
 class CheckpointMismatch(Exception):

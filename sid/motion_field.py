@@ -62,7 +62,7 @@ def field_target(
 
 
 def camera_motion_for(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
-    """T^c_{c'} = x · x'^{-1}: the camera motion that makes a static object appear at x' (DESIGN.md §7).
+    """T^c_{c'} = x · x'^{-1}: the camera motion that makes a static object appear at x' (docs/design.md §7).
 
     The object is fixed in the world, T^w_c x = T^w_{c'} x' with T^w_{c'} = T^w_c T^c_{c'}.
     """
@@ -71,7 +71,7 @@ def camera_motion_for(x: np.ndarray, x_next: np.ndarray) -> np.ndarray:
 
 def ee_motion_for(T_c_cprime: np.ndarray, T_ee_c: np.ndarray) -> np.ndarray:
     """T^{ee}_{ee'} = T^{ee}_c T^c_{c'} (T^{ee}_c)^{-1}: the EE motion that moves the rigidly mounted
-    camera by T^c_{c'} (hand–eye T^{ee}_c; DESIGN.md §7). Execute it as the target T^{base}_{ee} T^{ee}_{ee'}."""
+    camera by T^c_{c'} (hand–eye T^{ee}_c; docs/design.md §7). Execute it as the target T^{base}_{ee} T^{ee}_{ee'}."""
     T_ee_c = np.asarray(T_ee_c, dtype=np.float64)
     return T_ee_c @ np.asarray(T_c_cprime, dtype=np.float64) @ inv(T_ee_c)
 

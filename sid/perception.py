@@ -1,5 +1,5 @@
 """Canonicalisation C(o_t; ξ) in simulation (paper §III-B, Appendix B "upstream visual modules";
-DESIGN.md §7): target isolation from the renderer's segmentation, a segmentation-corruption model
+docs/design.md §7): target isolation from the renderer's segmentation, a segmentation-corruption model
 standing in for SAM3 + XMem's errors, and a pose estimator standing in for FoundationPose.
 
 Both noise models are fixed here, before any SID evaluation, and every record names the mode

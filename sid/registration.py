@@ -1,4 +1,4 @@
-"""Point-to-point ICP (Besl & McKay 1992) for the ``icp`` pose estimator (issue 5, DESIGN.md §7).
+"""Point-to-point ICP (Besl & McKay 1992) for the ``icp`` pose estimator (issue 5, docs/design.md §7).
 
 The estimator registers the *observed* segment (camera frame, a partial view) to the object's model
 points (object frame), so a point on the hidden side of the model never counts against a fit.

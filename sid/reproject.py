@@ -1,4 +1,4 @@
-"""SID's egocentric data augmentation by point-cloud reprojection (paper §III-C, Appendix B; DESIGN.md §7).
+"""SID's egocentric data augmentation by point-cloud reprojection (paper §III-C, Appendix B; docs/design.md §7).
 
 A demo frame is perturbed by moving the end effector by T^{ee}_{ee_aug} (EE frame). The wrist camera
 moves with it (fixed hand–eye T^{ee}_c), so everything rigidly attached to the hand — gripper points

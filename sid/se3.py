@@ -1,6 +1,6 @@
 """SE(3) geometry of SID's motion field: normalised distance, twist to a demo state, sliding step.
 
-Conventions (DESIGN.md §4, §7):
+Conventions (docs/design.md §4, §7):
 
 - A pose is a 4×4 float64 matrix; ``x = T^c_obj`` is the object's pose in the wrist camera's OpenCV
   frame, ``p = x[:3, 3]`` (metres) and ``R = x[:3, :3]``.
@@ -130,7 +130,7 @@ def twist(x: np.ndarray, x_star: np.ndarray, symmetry: Symmetry = "none") -> np.
 
 
 def apply_twist(x: np.ndarray, delta: np.ndarray, alpha: float = 1.0) -> np.ndarray:
-    """The sliding step x' = (p + α Δp, Exp(α ω) R) (§III-B "Learning and execution"; DESIGN.md §7).
+    """The sliding step x' = (p + α Δp, Exp(α ω) R) (§III-B "Learning and execution"; docs/design.md §7).
 
     With α = 1 and Δ = twist(x, x*), x' is x* (up to the object's symmetry).
     """

@@ -48,7 +48,7 @@ class TaskInfo:
     make_expert: object  # (env, replan: bool) -> tasks.expert.ScriptedExpert
 
 
-# Symmetries of object keys (DESIGN.md §4): "none" or "z" (continuous about the object's z axis)
+# Symmetries of object keys (docs/design.md §4): "none" or "z" (continuous about the object's z axis)
 SYMMETRIES = ("none", "z")
 
 DISTRACTOR_COLOURS = [
@@ -315,7 +315,7 @@ class SIDTaskEnv(BaseEnv):
         self._look_qpos_cache[key] = q[0]
         return q[0].clone()
 
-    # ---------------------------------------------------------------- clutter (DESIGN.md §6)
+    # ---------------------------------------------------------------- clutter (docs/design.md §6)
     def _build_distractors(self) -> None:
         kinds: list[tuple[str, tuple]] = list(self.clutter_lookalikes())
         kinds += [("box", (0.025, 0.025, 0.025)), ("cylinder", (0.022, 0.035)), ("sphere", (0.024,)),

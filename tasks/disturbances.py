@@ -1,4 +1,4 @@
-"""External disturbances (DESIGN.md §6): declarative cases, applied by a wrapper from sim state.
+"""External disturbances (docs/design.md §6): declarative cases, applied by a wrapper from sim state.
 
 A :class:`DisturbanceCase` says when it fires (a :class:`Trigger` on sim state: the TCP comes
 within a distance of an object, or an object has been grasped and lifted), what it moves (an

@@ -1,6 +1,6 @@
 """Camera captures on demand (rendering is the CPU bottleneck: capture only when a consumer needs it).
 
-Camera frame convention: OpenCV (x right, y down, z forward), DESIGN.md §4. SAPIEN's position
+Camera frame convention: OpenCV (x right, y down, z forward), docs/design.md §4. SAPIEN's position
 texture is in the camera's OpenGL frame (x right, y up, looking down −z), in millimetres as int16.
 """
 

@@ -1,4 +1,4 @@
-"""The placement protocol (DESIGN.md §6): workspace, ID region and OOD = workspace minus ID.
+"""The placement protocol (docs/design.md §6): workspace, ID region and OOD = workspace minus ID.
 
 Each placed object has a :class:`Region`: a small ID box of positions × a small yaw range around its
 nominal pose, inside a reachable workspace box with a wide yaw range. A placement mode says where an

@@ -1,7 +1,7 @@
 """The benchmark's robot: ManiSkill's Panda with a wrist camera, light visual meshes and an
 end-effector-pose controller that counts its IK failures.
 
-Why our own agent (DESIGN.md §3): a capture with the shipped visuals costs ≈ 70 ms on a CPU
+Why our own agent (docs/design.md §3): a capture with the shipped visuals costs ≈ 70 ms on a CPU
 (lavapipe) because the RealSense mesh on ``camera_link`` has ≈ 425k triangles and the arm links
 ≈ 126k more. We swap in quadric-decimated copies (≤ 1000 faces per geometry) of the arm's visual meshes and a box for the
 camera housing, generated once from the meshes ManiSkill ships (nothing is downloaded) into the

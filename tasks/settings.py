@@ -1,4 +1,4 @@
-"""The four evaluation settings (DESIGN.md §6) and their episode streams.
+"""The four evaluation settings (docs/design.md §6) and their episode streams.
 
 ``id`` and ``ood`` have one stream each. ``dynamic`` and ``clutter`` have two: ``@id`` (placements in
 the ID region, for methods trained only on ID demos: ACT, DP3) and ``@workspace`` (anywhere in the
