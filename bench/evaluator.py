@@ -45,8 +45,16 @@ class EvaluationError(Exception):
     """A run cannot start (bad method, missing demos); the message is one line for the user."""
 
 
-def results_dir(arg: str | None = None) -> Path:
-    return Path(arg or os.environ.get("SID_BENCH_RESULTS") or "results")
+PUBLISHED_RESULTS = "results"  # the committed records and tables (docs/records_and_tables.md)
+USER_RESULTS = "outputs"  # where a user's own runs go unless asked otherwise (git-ignored)
+
+
+def results_dir(arg: str | None = None, published: bool = False) -> Path:
+    """``--results`` if given, else ``$SID_BENCH_RESULTS``, else ``results/`` for readers of the
+    published records (``bench tables``, ``bench plan``) and ``outputs/`` for writers (``bench
+    run``): a user's runs never append to the published records unless asked with
+    ``--results results``."""
+    return Path(arg or os.environ.get("SID_BENCH_RESULTS") or (PUBLISHED_RESULTS if published else USER_RESULTS))
 
 
 def default_methods(setting: str) -> list[str]:

@@ -12,6 +12,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pandas as pd
+
 KEY_FIELDS = ("method", "task", "setting", "stream", "trial", "seed", "method_hash", "env_hash", "demo_set")
 RECORDS_NAME = "episodes.jsonl"
 
@@ -61,6 +63,21 @@ def read_all(results_dir: str | Path) -> ReadResult:
         out.records += r.records
         out.problems += r.problems
     return out
+
+
+CELL_FIELDS = ("method", "task", "setting", "stream")
+GROUP_FIELDS = ("method_hash", "env_hash", "demo_set", "profile")  # one config: never merged with another
+
+
+def frame(source: str | Path | Iterable[dict]) -> pd.DataFrame:
+    """One row per episode: every record of a results directory (``runs/*/episodes.jsonl``) or of an
+    iterable of records, with the record's fields as columns (lists and dicts stay Python objects).
+    The tables, claims and comparisons are built from it."""
+    records = read_all(source).records if isinstance(source, str | Path) else list(source)
+    df = pd.DataFrame.from_records(records)
+    if df.empty:
+        df = pd.DataFrame(columns=[*KEY_FIELDS, "base_seed", "profile", "success", "finished_utc"])
+    return df
 
 
 class RecordWriter:

@@ -27,12 +27,15 @@ import io
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, cached_property
 from pathlib import Path
+
+import numpy as np
+import pandas as pd
 
 from bench.atomic import atomic_path, write_text_atomic
 from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
-from bench.records import final_state_successes, read_all
+from bench.records import CELL_FIELDS, GROUP_FIELDS, final_state_successes, frame, read_all
 from bench.seeding import REPORT_BASE_SEED
 from bench.stats import mcnemar_exact, newcombe_diff, wilson
 
@@ -49,6 +52,11 @@ class Cell:
     ignored: list[tuple[tuple, int]] = field(default_factory=list)  # (group key, n) of other configs
     current_env: str | None = None  # the env hash the current code gives this (task, setting, stream)
     current_method: str | None = None  # the method hash the current code gives this method (None: not registered)
+
+    @cached_property
+    def frame(self) -> pd.DataFrame:
+        """The cell's records, one row per episode (``bench.records.frame``)."""
+        return frame(self.records)
 
     @property
     def n(self) -> int:
@@ -119,21 +127,30 @@ def group_cells(records: list[dict], base_seed: int,
     """(method, task, setting, stream) → the cell's records of one config group (see module doc);
     ``current_env(task, setting, stream)`` and ``current_method(method)`` give the env and method
     hashes that count as current."""
-    groups: dict[tuple, dict[tuple, dict]] = defaultdict(lambda: defaultdict(dict))
-    for r in records:
-        if r.get("base_seed") != base_seed:
-            continue
-        cell = (r["method"], r["task"], r["setting"], r["stream"])
-        g = (r["method_hash"], r["env_hash"], r["demo_set"], r["profile"])
-        groups[cell][g][(r["trial"], r["seed"])] = r  # a key recorded twice counts once
+    df = frame(records)  # row i is records[i]
+    df = df[df["base_seed"] == base_seed]
+    if df.empty:
+        return {}
+    # a key recorded twice counts once (the later record)
+    df = df.drop_duplicates([*CELL_FIELDS, *GROUP_FIELDS, "trial", "seed"], keep="last")
+    groups = df.groupby([*CELL_FIELDS, *GROUP_FIELDS], sort=False).agg(n=("trial", "size"), last=("finished_utc", "max"))
+    groups = groups.reset_index()
+    envs = {c: current_env(*c) for c in groups[["task", "setting", "stream"]].drop_duplicates().itertuples(index=False)}
+    methods = {m: current_method(m) for m in groups["method"].unique()}
+    groups["cur_env"] = [envs[(t, s, st)] for t, s, st in zip(groups["task"], groups["setting"], groups["stream"], strict=True)]
+    groups["cur_method"] = groups["method"].map(methods)
+    groups["env_ok"] = groups["env_hash"] == groups["cur_env"]
+    groups["method_ok"] = groups["cur_method"].isna() | (groups["method_hash"] == groups["cur_method"])
+    # rank a cell's groups: current scene config, current method config, most records, most recent
+    groups = groups.sort_values(["env_ok", "method_ok", "n", "last"], ascending=False)
+    by_group = df.groupby([*CELL_FIELDS, *GROUP_FIELDS], sort=False)
     out = {}
-    for cell, gs in groups.items():
-        cur, cur_m = current_env(*cell[1:]), current_method(cell[0])
-        ranked = sorted(gs.items(), key=lambda kv: (kv[0][1] == cur, cur_m is None or kv[0][0] == cur_m, len(kv[1]),
-                                                    max(x["finished_utc"] for x in kv[1].values())), reverse=True)
-        best = sorted(ranked[0][1].values(), key=lambda r: r["trial"])
-        out[cell] = Cell(*cell, records=best, ignored=[(g, len(v)) for g, v in ranked[1:]], current_env=cur,
-                         current_method=cur_m)
+    for cell, ranked in groups.groupby(list(CELL_FIELDS), sort=False):
+        best = ranked.iloc[0]
+        rows = by_group.get_group(tuple(best[list(CELL_FIELDS + GROUP_FIELDS)])).sort_values("trial")
+        out[cell] = Cell(*cell, records=[records[i] for i in rows.index],
+                         ignored=[(tuple(g[list(GROUP_FIELDS)]), int(g["n"])) for _, g in ranked.iloc[1:].iterrows()],
+                         current_env=best["cur_env"], current_method=None if pd.isna(best["cur_method"]) else best["cur_method"])
     return out
 
 
@@ -274,8 +291,8 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
             stages = []
         if len(stages) != k:
             stages = [f"stage {j + 1}" for j in range(k)]
-        per = [sum(r["stage_success"][j] for r in c.records) / c.n for j in range(len(stages))]
-        al = sum(r["average_length"] for r in c.records) / c.n
+        per = np.stack(c.frame["stage_success"].to_list()).mean(axis=0)[:len(stages)].tolist()
+        al = float(c.frame["average_length"].mean())
         fs = final_state_rate(c)
         g.rows.append([t, PAPER_LABEL.get(m, m), f"{s}@{st}", str(c.n),
                        " · ".join(f"{name} {_pct(p)}" for name, p in zip(stages, per, strict=False)), f"{al:.2f} / {len(stages)}",
@@ -298,12 +315,12 @@ def final_state_rate(c: Cell) -> float | None:
 
 def paired(a: Cell, b: Cell) -> tuple[int, int, int]:
     """(only a succeeded, only b succeeded, pairs) over the episodes both ran (same trial and seed)."""
-    if a.group[1] != b.group[1]:
+    if a.group[1] != b.group[1] or not a.n or not b.n:
         return 0, 0, 0  # different env configs: not the same episodes
-    ra = {(r["trial"], r["seed"]): bool(r["success"]) for r in a.records}
-    rb = {(r["trial"], r["seed"]): bool(r["success"]) for r in b.records}
-    both = ra.keys() & rb.keys()
-    return sum(ra[k] and not rb[k] for k in both), sum(rb[k] and not ra[k] for k in both), len(both)
+    cols = ["trial", "seed", "success"]
+    both = a.frame[cols].merge(b.frame[cols], on=["trial", "seed"], suffixes=("_a", "_b"))
+    sa, sb = both["success_a"].astype(bool), both["success_b"].astype(bool)
+    return int((sa & ~sb).sum()), int((sb & ~sa).sum()), len(both)
 
 
 def comparisons_grid(cells: dict[tuple, Cell]) -> Grid:
@@ -391,12 +408,10 @@ def cells_grid(cells: dict[tuple, Cell]) -> Grid:
                                                   "median steps", "failures", "revisions"])
     for (m, t, s, st), c in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][3], kv[0][0])):
         lo, hi = wilson(c.k, c.n)
-        fails: dict[str, int] = defaultdict(int)
-        for r in c.records:
-            if r["failure_reason"]:
-                fails[r["failure_reason"].split(":")[0]] += 1
-        steps = sorted(r["steps"] for r in c.records)
-        al = sum(r["average_length"] for r in c.records) / c.n
+        reasons = c.frame["failure_reason"].dropna()
+        fails = reasons[reasons != ""].str.split(":").str[0].value_counts().to_dict()
+        steps = sorted(c.frame["steps"])
+        al = float(c.frame["average_length"].mean())
         g.rows.append([m, t, f"{s}@{st}", str(c.n), f"{_pct(c.rate)} [{_pct(lo)}, {_pct(hi)}]" + _marks(c),
                        f"{al:.2f}", str(steps[c.n // 2]), ", ".join(f"{k} {v}" for k, v in sorted(fails.items())) or "-",
                        " ".join(c.revisions)])
@@ -410,7 +425,6 @@ def figure(table: PaperTable, cells: dict[tuple, Cell], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     methods = [m for m in _methods_for(table, cells) if any((m, t, s, paper_stream(m, s)) in cells for t, s in table.columns)
                or m in table.numbers]

@@ -242,3 +242,18 @@ def test_stages_table_shows_the_final_state_rate_beside_the_in_order_one(tmp_pat
     t1 = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "table1_static.csv")) if r["task"] == "pnp_box"
           and r["setting"] == "id"}
     assert t1["act"]["successes"] == "2"  # the paper tables count in order
+
+
+def test_frame_has_one_row_per_episode(tmp_path):
+    from bench.records import KEY_FIELDS, frame
+
+    res = tmp_path / "results"
+    recs = [_rec("act", "pnp_box", "id", "id", i, i < 3) for i in range(5)]
+    recs += [_rec("dp3", "hang_cup", "ood", "ood", i, True) for i in range(2)]
+    _write(res, recs)
+    df = frame(res)
+    assert len(df) == 7 and set(KEY_FIELDS) <= set(df.columns)
+    assert df.groupby("method")["success"].sum().to_dict() == {"act": 3, "dp3": 2}
+    assert frame(recs[:2]).shape[0] == 2
+    empty = frame(tmp_path / "nothing")
+    assert empty.empty and set(KEY_FIELDS) <= set(empty.columns)
