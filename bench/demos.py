@@ -35,12 +35,12 @@ control step t (the observation before action t), so no method re-renders a demo
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import os
 import re
 import shutil
-import subprocess
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -102,25 +102,25 @@ def demo_code_paths(task: str) -> list[str]:
     return sorted(found)
 
 
-def code_version(task: str) -> str:
-    """One hash of the git blobs of ``demo_code_paths(task)`` (``+dirty`` when one of them has
-    uncommitted changes), or the package version outside a git checkout."""
-    repo = Path(__file__).resolve().parents[1]
-    paths = demo_code_paths(task)
-    try:
-        out = subprocess.run(["git", "rev-parse", *(f"HEAD:{p}" for p in paths)], cwd=repo, capture_output=True,
-                             text=True, timeout=10)
-        st = subprocess.run(["git", "status", "--porcelain", "--", *paths], cwd=repo, capture_output=True,
-                            text=True, timeout=10)
-        if out.returncode == 0:
-            dirty = any(line[:2] != "??" for line in st.stdout.splitlines())
-            blobs = " ".join(f"{p}:{h}" for p, h in zip(paths, out.stdout.split(), strict=True))
-            return hashlib.sha1(blobs.encode()).hexdigest()[:12] + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    from importlib.metadata import version
+def source_digest(source: str) -> str:
+    """A hash of what a Python source *does*: its syntax tree without docstrings (comments are not
+    in the tree), so editing a comment or a docstring leaves it unchanged and any code edit moves it."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return hashlib.sha1(ast.dump(tree, include_attributes=False).encode()).hexdigest()
 
-    return f"sid-bench-{version('sid-bench')}"
+
+def code_version(task: str) -> str:
+    """One hash of the code of ``demo_code_paths(task)``, each file by :func:`source_digest`: demos
+    are re-recorded (a new demo-set id) when that code changes, not when its comments do."""
+    repo = Path(__file__).resolve().parents[1]
+    digests = " ".join(f"{p}:{source_digest((repo / p).read_text())}" for p in demo_code_paths(task))
+    return hashlib.sha1(digests.encode()).hexdigest()[:12]
 
 
 def demo_set_id(task: str, placement: str, n: int, seed: int) -> str:

@@ -231,3 +231,13 @@ def test_a_task_demo_id_hashes_its_own_scene_and_what_it_imports():
             "tasks/perception.py"} <= set(hang)
     assert "tasks/pnp_box.py" not in hang and "tasks/pour_water.py" not in hang
     assert "tasks/pnp_box.py" in demo_code_paths("multi_pnp_box")  # it builds on pnp_box's phases
+
+
+def test_the_demo_code_version_follows_code_not_comments():
+    from bench.demos import source_digest
+
+    src = 'def f(x):\n    """Double it."""\n    return 2 * x  # twice\n'
+    assert source_digest(src) == source_digest('def f(x):\n    """Twice x (see docs)."""\n    # why\n    return 2 * x\n')
+    assert source_digest(src) == source_digest("def f(x):\n    return 2 * x\n")
+    assert source_digest(src) != source_digest('def f(x):\n    """Double it."""\n    return 3 * x\n')
+    assert source_digest(src) != source_digest('def f(x):\n    """Double it."""\n    return 2 * x\nY = 1\n')
