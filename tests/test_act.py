@@ -10,16 +10,9 @@ import pytest
 import torch
 
 from baselines.act import ACTConfig, ACTModel, TemporalEnsembler, act_loss
-from baselines.methods import (
-    ACT,
-    CHECKPOINT,
-    LOSS_CURVE,
-    ACTTemporalEnsemble,
-    CheckpointMismatch,
-    from_controller,
-    load_checkpoint,
-    to_controller,
-)
+from baselines.act.method_act import ACT, ACTTemporalEnsemble
+from baselines.common.checkpoint import CHECKPOINT, LOSS_CURVE, CheckpointMismatch, load_checkpoint
+from baselines.common.data import from_controller, to_controller
 from bench.contract import EpisodeContext, checkpoint_dir, get_profile
 from tasks.geometry import action_to_ee_pose
 

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 import torch
 
+from baselines.common.checkpoint import CHECKPOINT, LOSS_CURVE, CheckpointMismatch, load_checkpoint
+from baselines.common.normalization import limits_stats, make_normalizer
 from baselines.dp3 import EMA, DP3Config, DP3Model, farthest_point_sample, fps, make_scheduler
-from baselines.methods import CHECKPOINT, DP3, LOSS_CURVE, CheckpointMismatch, DP3Policy, _normalizer, limits_stats, load_checkpoint
+from baselines.dp3.method_dp3 import DP3, DP3Policy
 from bench.contract import EpisodeContext, checkpoint_dir, get_profile
 
 TINY = dict(point_channels=(16, 32, 32), encoder_output_dim=16, state_mlp_size=(16, 16), diffusion_step_embed_dim=16,
@@ -70,7 +72,7 @@ def test_shapes_and_the_limits_normaliser():
     assert len(sched.timesteps) == 10 and sched.config.prediction_type == "sample"
     # limits: [min, max] → [-1, 1]; a constant dimension is shifted to 0
     x = np.stack([np.linspace(-3, 5, 11), np.full(11, 2.0)], 1)
-    n = _normalizer({"x": limits_stats(x)}).normalize("x", torch.tensor(x, dtype=torch.float32))
+    n = make_normalizer({"x": limits_stats(x)}).normalize("x", torch.tensor(x, dtype=torch.float32))
     np.testing.assert_allclose(n[:, 0].min(), -1, atol=1e-6)
     np.testing.assert_allclose(n[:, 0].max(), 1, atol=1e-6)
     np.testing.assert_allclose(n[:, 1], 0, atol=1e-6)

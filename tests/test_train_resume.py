@@ -5,8 +5,10 @@ import pytest
 import torch
 
 from baselines.act import ACTConfig
+from baselines.act.training_act import train_act
+from baselines.common.checkpoint import CHECKPOINT, RESUME
 from baselines.dp3 import DP3Config
-from baselines.methods import CHECKPOINT, RESUME, train_act, train_dp3
+from baselines.dp3.training_dp3 import train_dp3
 
 ACT_TINY = dict(backbone_width=8, hidden_dim=32, dim_feedforward=64, nheads=2, enc_layers=1, vae_enc_layers=1,
                 latent_dim=4, chunk_size=8, batch_size=4, log_every=1)

@@ -27,9 +27,9 @@ Observations and actions (where this differs from the official setup, and why):
   block-averaged from 384² to 128 × 128 (``wrist/image`` in the demos, ``wrist_rgb_small`` at
   evaluation: the same function), and the joint positions (``qpos``, 9-d: 7 arm joints + 2
   fingers; official: the 14-d bimanual qpos). Official sim ACT uses one camera (``top``), the real
-  ALOHA four (``cam_high``, ``cam_low``, two wrists); the issue asks for global + wrist. Until
-  session 7 ACT saw the global camera only (the demos had no wrist image): the results at
-  4803b7c (open_drawer) and 033c92a (pnp_box) are of that config.
+  ALOHA four (``cam_high``, ``cam_low``, two wrists); the issue asks for global + wrist. An
+  earlier configuration saw the global camera only (the demos had no wrist image then):
+  ``results/baselines/act/pnp_box_global_only_report.json`` holds its curve.
 - Backbone: ResNet-18 trained from scratch. Official ACT uses torchvision's ImageNet-pretrained
   ResNet-18 with frozen BatchNorm (``backbone.py``: ``pretrained=True, norm_layer=FrozenBatchNorm2d``);
   nothing may be downloaded here, and frozen BatchNorm with untrained statistics is the identity, so
@@ -69,7 +69,8 @@ class ACTConfig:
     backbone: str = "resnet18"  # imitate_episodes.py main: backbone = 'resnet18' (ImageNet-pretrained there; from scratch here)
     backbone_width: int = 32  # CPU budget: ResNet-18 stem width 64 (channels 64-128-256-512) → 32 (32-64-128-256), 1/4 the FLOPs
     # detr_vae.py DETRVAE.forward: every camera goes through self.backbones[0] ("# HARDCODED"), one
-    # ResNet for all cameras; until session 12 ours had one per camera (twice the backbone parameters)
+    # ResNet for all cameras; ours had one per camera before (twice the backbone parameters:
+    # results/baselines/act/pnp_box_two_backbones_report.json)
     shared_backbone: bool = True
     backbone_norm: str = "group"  # official FrozenBatchNorm2d on pretrained stats (backbone.py); GroupNorm from scratch (see docstring)
 
@@ -93,9 +94,9 @@ class ACTConfig:
     weight_decay: float = 1e-4  # detr/main.py --weight_decay 1e-4 (AdamW, build_ACT_model_and_optimizer)
     batch_size: int = 8  # README --batch_size 8
     # CPU budget: README --num_epochs 2000 = 20 000 steps for 80 training demos (see above) → 8000 (× profile.
-    # train_scale). Idle, 2 threads: 0.196 s/step with one camera on open_drawer (2026-12-15), 0.32–0.38 s on
-    # pnp_box's set; with both cameras 0.50 s/step on pnp_box, ≈ 76 min (session 8), inside the issue's 90 min;
-    # one shared backbone (session 12 on) 0.62 s/step (session 14, 60 steps), so 9000 would be ≈ 93 min → 8000
+    # train_scale). Idle, 2 threads: 0.196 s/step with one camera on open_drawer, 0.32–0.38 s on pnp_box's set;
+    # both cameras with one backbone each 0.50 s/step on pnp_box, ≈ 76 min, inside the issue's 90 min; one
+    # shared backbone 0.62 s/step (a 60-step probe), so 9000 would be ≈ 93 min, over the cap → 8000
     train_steps: int = 8000
     seed: int = 0  # README --seed 0
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code

@@ -1,6 +1,6 @@
 """ACT's network (the CVAE of Zhao et al. 2023), written after the official ``detr/models`` of
 github.com/tonyzhaozh/act; batch-first tensors throughout. Normalisation of inputs and outputs is
-not in here (``baselines.methods`` keeps it apart, with the statistics in the checkpoint).
+not in here (``baselines.common.normalization`` keeps it apart, with the statistics in the checkpoint).
 
 - CVAE encoder (training only): a transformer encoder over ``[CLS, proprio, a_1..a_K]`` with a
   fixed sinusoidal position table and the chunk's padding as key padding mask; the CLS output gives

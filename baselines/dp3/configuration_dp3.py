@@ -93,7 +93,7 @@ class DP3Config:
     lr_warmup_steps: int = 500  # config/dp3.yaml: training.lr_warmup_steps (cosine schedule: training.lr_scheduler)
     # CPU budget: config/dp3.yaml training.num_epochs 3000 (≈ 10⁵–10⁶ steps) → 5000 (× profile.train_scale),
     # inside the 90 min: ≈ 1 s/step, 2 threads, idle (the point encoder's LayerNorm/ReLU over
-    # 64 × 2 × 512 points is ~45 % of a step); pnp_box's 100 demos trained in 4881 s (2026-12-19, cc49474);
+    # 64 × 2 × 512 points is ~45 % of a step); pnp_box's 100 demos trained in 4881 s;
     # 5000 × 64 windows ≈ 14 epochs of pnp_box's 22 701
     train_steps: int = 5000
     seed: int = 42  # config/dp3.yaml: training.seed

@@ -4,7 +4,7 @@ the FiLM-conditioned Conv1D UNet (``model/diffusion/conditional_unet1d.py``), th
 DDIM sampling of ``policy/dp3.py`` through ``diffusers``' ``DDIMScheduler``, the EMA of the weights
 (diffusion_policy's ``EMAModel`` schedule) and a small torch farthest-point sampler (official:
 ``pytorch3d.ops.sample_farthest_points``). Normalisation of inputs and outputs is not in here
-(``baselines.methods`` keeps it apart, with the statistics in the checkpoint).
+(``baselines.common.normalization`` keeps it apart, with the statistics in the checkpoint).
 """
 
 from __future__ import annotations
