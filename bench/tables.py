@@ -420,6 +420,75 @@ def cells_grid(cells: dict[tuple, Cell]) -> Grid:
     return g
 
 
+HEADLINE_METHODS = ("sid-closed", "sid-open", "mt3", "ret-bc", "dp3", "act", "expert")
+
+
+def compact_grid(key: str, title: str, cols: list[tuple[str, str]], cells: dict[tuple, Cell],
+                 methods: list[str]) -> Grid:
+    """Success % per method and (task, setting) column, ours / the paper's: the form the README and
+    the reproduction report embed (the full cells, with intervals and n, are in the paper tables)."""
+    g = Grid(key, title, ["Method", *[f"{t} {s}" for t, s in cols]])
+    for m in methods:
+        row, any_cell = [PAPER_LABEL.get(m, m)], False
+        for t, s in cols:
+            c = cells.get((m, t, s, paper_stream(m, s)))
+            paper = next((tb.numbers.get(m, {}).get((t, s)) for tb in TABLES.values() if (t, s) in tb.columns), None)
+            any_cell |= c is not None and c.n > 0
+            row.append(("—" if c is None or not c.n else f"{_pct(c.rate)}{_marks(c)}") + ("" if paper is None else f" / {paper}"))
+            g.csv_rows.append(_csv_row(key, m, t, s, paper_stream(m, s), c, paper))
+        if any_cell or any(m in tb.numbers for tb in TABLES.values()):
+            g.rows.append(row)
+    g.notes.append("ours / paper, success %. Ours: the published base seed, n in the full table (50 paired episodes "
+                   "a cell unless it says otherwise); the paper's: 50 real-robot trials. dynamic and clutter: ACT and "
+                   "DP3 @id, the others @workspace (the paper's rule). — : no records.")
+    return g
+
+
+def headline_grid(cells: dict[tuple, Cell]) -> Grid:
+    """The README's results table: Table I's OOD columns and Table II's dynamic columns."""
+    cols = [(t, s) for t, s in TABLES["table1_static"].columns if s == "ood"] + list(TABLES["table2_dynamic"].columns)
+    return compact_grid("headline", "Headline: success % in OOD (Table I) and dynamic (Table II), ours / paper", cols,
+                        cells, list(HEADLINE_METHODS))
+
+
+def compact_table_grid(table: PaperTable, cells: dict[tuple, Cell]) -> Grid:
+    return compact_grid(f"{table.key}_compact", f"{table.title} (ours / paper)", list(table.columns), cells,
+                        _methods_for(table, cells))
+
+
+def claims_summary_grid(cells: dict[tuple, Cell]) -> Grid:
+    """One row per paper claim, pooled over tasks (the per-task rows are in ``claims``)."""
+    full = claims_grid(cells)
+    g = Grid("claims_summary", "The paper's claims, pooled over tasks (McNemar exact, p < 0.05)",
+             ["Claim", "pairs", "only better", "only worse", "p", "verdict", "paper says"])
+    g.rows = [[r[0], r[2], r[5], r[6], r[7], r[8], r[9]] for r in full.rows if r[1] == "all tasks (pooled)"]
+    g.csv_rows = [r for r in full.csv_rows if r["task"] == "all"]
+    return g
+
+
+BLOCK = "<!-- generated:{key}:{end} -->"  # a generated block in a Markdown file: bench tables refreshes it
+
+
+def update_blocks(doc: Path, grids: dict[str, Grid], preamble: str) -> bool:
+    """Replace each generated block of ``doc`` (between ``BLOCK`` markers naming a grid) with that
+    grid's Markdown; False when the file has none."""
+    if not doc.is_file():
+        return False
+    text = orig = doc.read_text()
+    for key, grid in grids.items():
+        start, end = BLOCK.format(key=key, end="start"), BLOCK.format(key=key, end="end")
+        if start not in text or end not in text:
+            continue
+        head, rest = text.split(start, 1)
+        _, tail = rest.split(end, 1)
+        body = grid.markdown(preamble).split("\n", 2)[2].strip()  # without the "# title" line
+        text = f"{head}{start}\n{body}\n{end}{tail}"
+    if text == orig:
+        return False
+    write_text_atomic(doc, text)
+    return True
+
+
 def figure(table: PaperTable, cells: dict[tuple, Cell], path: Path) -> None:
     import matplotlib
 
@@ -463,8 +532,11 @@ def tables_dir(results: Path, base_seed: int, kind: str = "tables") -> Path:
 
 def write_tables(results: Path, base_seed: int, only: list[str] | None = None, revision: str = "",
                  current_env: Callable[[str, str, str], str | None] = current_env_hash,
-                 current_method: Callable[[str], str | None] = current_method_hash) -> dict:
-    """Regenerate every table from ``results``' records; returns a summary of what was written."""
+                 current_method: Callable[[str], str | None] = current_method_hash,
+                 docs: tuple[Path, ...] = ()) -> dict:
+    """Regenerate every table from ``results``' records; returns a summary of what was written.
+    ``docs``: Markdown files (the README, the reproduction report) whose generated blocks are
+    refreshed from these tables when the published base seed is written."""
     read = read_all(results)
     cells = group_cells(read.records, base_seed, current_env, current_method)
     seeds = sorted({r.get("base_seed") for r in read.records})
@@ -473,7 +545,8 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
     if not cells and read.records:
         pre += f" No records at base seed {base_seed}; records exist at base seed(s) {seeds}: `bench tables --seed {seeds[0]}`."
     grids = [paper_grid(t, cells) for t in TABLES.values()]
-    grids += [stages_grid(cells), comparisons_grid(cells), claims_grid(cells), ood_drop_grid(cells), cells_grid(cells)]
+    grids += [stages_grid(cells), comparisons_grid(cells), claims_grid(cells), ood_drop_grid(cells), cells_grid(cells),
+              headline_grid(cells), claims_summary_grid(cells), *(compact_table_grid(t, cells) for t in TABLES.values())]
     if only:
         grids = [g for g in grids if g.key in only]
     written = []
@@ -486,4 +559,6 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
             p = tables_dir(results, base_seed, "figures") / f"{g.key}.png"
             figure(TABLES[g.key], cells, p)
             written.append(p)
+    if base_seed == REPORT_BASE_SEED:
+        written += [d for d in docs if update_blocks(Path(d), {g.key: g for g in grids}, pre)]
     return {"records": len(read.records), "cells": len(cells), "problems": read.problems, "written": written, "seeds": seeds}

@@ -257,3 +257,25 @@ def test_frame_has_one_row_per_episode(tmp_path):
     assert frame(recs[:2]).shape[0] == 2
     empty = frame(tmp_path / "nothing")
     assert empty.empty and set(KEY_FIELDS) <= set(empty.columns)
+
+
+def test_the_readme_headline_block_is_regenerated_from_the_records(tmp_path):
+    res = tmp_path / "results"
+    _write(res, [_rec("sid-closed", "pnp_box", "ood", "ood", i, i < 3) for i in range(4)])
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- generated:headline:start -->\nstale numbers\n<!-- generated:headline:end -->\nrest\n"
+                      "<!-- generated:claims_summary:start -->\n<!-- generated:claims_summary:end -->\n")
+    out = write_tables(res, base_seed=1000, current_env=_all_current, current_method=_m1_current, docs=(readme,))
+    text = readme.read_text()
+    assert readme in out["written"] and "stale numbers" not in text
+    assert text.startswith("intro\n<!-- generated:headline:start -->\n")
+    assert "<!-- generated:headline:end -->\nrest\n" in text and "| Claim | pairs |" in text
+    row = next(line for line in text.splitlines() if line.startswith("| SID-C"))
+    assert "| 75 / 92 |" in row  # pnp_box ood: 3/4, the paper's 92
+    # the tuning seed never touches the README, nor does a README without markers change
+    write_tables(res, base_seed=0, current_env=_all_current, current_method=_m1_current, docs=(readme,))
+    assert readme.read_text() == text
+    plain = tmp_path / "PLAIN.md"
+    plain.write_text("no markers\n")
+    write_tables(res, base_seed=1000, current_env=_all_current, current_method=_m1_current, docs=(plain,))
+    assert plain.read_text() == "no markers\n"
