@@ -259,7 +259,7 @@ class SIDOpenNoAug(SIDOpen):
     name = "sid-open-noaug"
     description = "ablation: SID open-loop trained without egocentric augmentation (shares sid-closed-noaug's checkpoint)"
     # the open loop has no p_ID rerouting: it shows what the augmentation buys a policy that nothing
-    # hands back to the field once it drifts (the closed loop's retries hide part of it, session 48)
+    # hands back to the field once it drifts (the closed loop's p_ID retries hide part of it)
     overrides = {**SIDOpen.overrides, "n_aug_trajectories": 0}
 
 

@@ -8,24 +8,25 @@ tuned on results:
 
 Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the episode's rng):
 - erosion of the target mask by 0–2 pixels (mask boundaries of a real segmenter are ragged); the
-  mask is rebuilt from the segment's points (:func:`segment_pixels`; until session 18 it had holes
-  and removed up to 2.5× the stated erosion from the teapot);
+  mask is rebuilt from the segment's points (:func:`segment_pixels`, which undoes the renderer's mm
+  truncation: projected as they are, the points left holes in the mask and the erosion removed up to
+  2.5× its stated width from the teapot; experiments/erosion_fix/);
 - with probability 0.3 a missing fragment: the target points within 1–2.5 cm of a random target
   point are dropped (a part the mask misses);
 - stray points: 0–5 % of the target's count added from the other segments' points within 3 cm of
-  a target point (mask bleeding into neighbours; :func:`points_near`, since session 19 — it drew
-  from a sphere about the centroid before);
+  a target point (mask bleeding into neighbours; :func:`points_near`, not a sphere about the
+  centroid, which for pnp_box's box reaches the pick object 10 cm away; experiments/stray_fix/);
 - confusion with a same-size distractor: a tracker that drifts onto a look-alike. A confusion starts
   with probability 0.02 per query while a look-alike *of the queried object* is in view
-  (:func:`lookalike_targets`; until session 20 any look-alike, so pnp_box's box could drift onto a
-  2.5 cm cube) and lasts a geometric number of queries (mean 5). While confused the target segment
-  *and* the pose estimate are the distractor's.
+  (:func:`lookalike_targets`: not any look-alike, or pnp_box's box could drift onto the 2.5 cm cube
+  that imitates the pick object; experiments/lookalike_fix/) and lasts a geometric number of
+  queries (mean 5). While confused the target segment *and* the pose estimate are the distractor's.
 
 Noisy-oracle pose estimator (returns (T^c_obj or None, score)):
-- ground truth of one query ago (one query of latency; the first query of an episode sees the
+- ground truth of one query ago (one query of latency; the first query of a key sees the
   current): one control step while a stage queries every step, but the first query after a stretch
-  without queries sees the object, in the camera frame, where it was at the previous one (session 17:
-  a one-step latency instead changed no outcome in pour_water ``dynamic``, results/sid/dynamic_split);
+  without queries sees the object, in the camera frame, where it was at the previous one (a one-step
+  latency instead changed no outcome in pour_water ``dynamic``, experiments/dynamic_split/);
 - the visible fraction v = n·z² / (n_ref·z_ref²) (the current segment's pixel count normalised by
   the object's current depth z, against the object's count at the demos' first frame); score = min(1, v);
 - dropout (no pose) when v < 0.3;
@@ -99,9 +100,9 @@ def segment_pixels(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.nda
     The CPU renderer's positions are int16 millimetres truncated toward zero
     (:func:`tasks.perception.capture`): that moves a point up to 1 mm toward the camera's axes, up to
     0.6 px at the wrist camera's 34 cm, and projected as they are a third of a teapot's points leave
-    their pixel for a neighbour's (session 17, ``scripts/erosion_check.py``). Points on the mm grid
-    are therefore moved half a millimetre back out before projecting (positions off the grid as
-    they are; how the GPU renderer quantises was not measured: no GPU in these sessions). A
+    their pixel for a neighbour's (``experiments/erosion_fix/erosion_check.py``). Points on
+    the mm grid are therefore moved half a millimetre back out before projecting (positions off the
+    grid as they are; how the GPU renderer quantises was not measured). A
     coordinate within 1 mm of an axis still reads 0 from either side of it, so two points can land
     on one pixel: the second goes to the free 8-neighbour whose centre is nearest its projection
     (the pixel row or column it came from)."""
@@ -117,7 +118,7 @@ def segment_pixels(points: np.ndarray, K: np.ndarray, size: int) -> tuple[np.nda
     _, first = np.unique(flat, return_index=True)
     if len(first) < len(flat):
         # one point at a time, in index order (a moved point takes its pixel from the later ones), on
-        # Python ints: numpy scalars made this loop 60 % of a dynamic episode (session 20)
+        # Python ints: numpy scalars made this loop 60 % of a dynamic episode
         taken = np.zeros(size * size, bool)
         taken[flat[first]] = True
         taken = bytearray(taken.tobytes())
@@ -202,8 +203,8 @@ class SegmentCorruptor:
 
 def points_near(points: np.ndarray, segment: np.ndarray, radius: float) -> np.ndarray:
     """The ``points`` within ``radius`` of some point of ``segment`` (where a mask bleeds into its
-    neighbours). Until session 19 the stray points came from a sphere about the segment's centroid,
-    its extent + 3 cm: the pick object 10 cm from the box in pnp_box, not the box's neighbourhood."""
+    neighbours). Not a sphere about the segment's centroid (its extent + 3 cm): for pnp_box's box
+    that holds the pick object 10 cm away, not the box's neighbourhood."""
     lo, hi = segment.min(0) - radius, segment.max(0) + radius
     cand = points[((points >= lo) & (points <= hi)).all(1)]  # a box prefilter: most queries have none near
     if not len(cand):
@@ -231,9 +232,9 @@ class NoisyOraclePose:
         T_seen = self._last.get(key, T_true)
         self._last[key] = np.array(T_true, dtype=np.float64)
         # visibility and noise from the segment being estimated now: its count with its own depth.
-        # Until session 27 the depth was the lagged pose's, so after a stretch without queries of the
-        # key (pnp_box's box, seen close at the flap's end, queried again from the look pose for the
-        # place) v was (z_then / z_now)² too small and the pose dropped out (0.22 for a true 0.87).
+        # With the lagged pose's depth, after a stretch without queries of the key (pnp_box's box, seen
+        # close at the flap's end, queried again from the look pose for the place) v was (z_then /
+        # z_now)² too small and the pose dropped out (0.22 for a true 0.87; SIDConfig.perception_rev 2).
         z = float(max(T_true[2, 3], 0.05))
         v = visible_fraction(n_points, z, n_ref, z_ref)
         score = min(1.0, v)

@@ -1,4 +1,4 @@
-"""Simulator probes of SID's learned and geometric parts (tests and scripts/sid_id_head.py): put the
+"""Simulator probes of SID's learned and geometric parts (tests and experiments/sid_id_head/sid_id_head.py): put the
 arm kinematically at a perturbed EE pose (no physics step) and look through the wrist camera."""
 
 from __future__ import annotations

@@ -128,7 +128,7 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
     Y = torch.as_tensor(Y, dtype=torch.float32)
     K = torch.as_tensor(K)
     seed = int(rng.integers(2**31))
-    torch.manual_seed(seed)  # the net's initialisation (it was unseeded before session 9)
+    torch.manual_seed(seed)  # the net's initialisation: seeded, so that trainings are reproducible
     net = FieldNet(n_keys, cfg.field_hidden, cfg.field_layers)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.field_lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, steps))
