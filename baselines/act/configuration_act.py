@@ -46,14 +46,15 @@ Observations and actions (where this differs from the official setup, and why):
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-# Keys of the config that change only inference; everything else defines the checkpoint.
-INFERENCE_ONLY = ("temporal_ensemble", "ensemble_m")
+from bench.config import config_dict, hp
+from bench.config import train_dict as config_train_dict
 
 
 @dataclass
 class ACTConfig:
+    version: int = 1  # bumped, with a line in docs/changelog.md, when a change alters what the default does
     # ---- data ----
     cameras: tuple[str, ...] = ("global/rgb", "wrist/image")  # official sim: ['top'] (constants.py SIM_TASK_CONFIGS); ALOHA: 4 incl. wrists
     state_key: str = "qpos"  # official: qpos (imitate_episodes.py main: state_dim = 14, bimanual ALOHA); ours 9-d Panda
@@ -102,13 +103,14 @@ class ACTConfig:
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code
 
     # ---- inference ----
-    temporal_ensemble: bool = False  # imitate_episodes.py --temporal_agg (off by default); on: query every step
-    ensemble_m: float = 0.01  # imitate_episodes.py eval_bc: exp_weights = np.exp(-k * i), k = 0.01, i = 0 the oldest prediction
+    temporal_ensemble: bool = hp(False, inference=True)  # imitate_episodes.py --temporal_agg (off by default); on: query every step
+    # imitate_episodes.py eval_bc: exp_weights = np.exp(-k * i), k = 0.01, i = 0 the oldest prediction
+    ensemble_m: float = hp(0.01, inference=True)
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        """The method config, hashed into every record's key (``bench.config.config_dict``)."""
+        return config_dict(self)
 
     def train_dict(self) -> dict:
         """The part of the config that defines the trained weights (the checkpoint's key)."""
-        return {k: v for k, v in self.to_dict().items() if k not in INFERENCE_ONLY}
+        return config_train_dict(self)

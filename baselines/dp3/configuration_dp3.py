@@ -34,14 +34,15 @@ Observations and actions (where this differs from the official setup, and why):
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-# Keys of the config that change only inference; everything else defines the checkpoint.
-INFERENCE_ONLY = ("num_inference_steps", "use_ema")
+from bench.config import config_dict, hp
+from bench.config import train_dict as config_train_dict
 
 
 @dataclass
 class DP3Config:
+    version: int = 1  # bumped, with a line in docs/changelog.md, when a change alters what the default does
     # ---- data / windows ----
     horizon: int = 16  # config/dp3.yaml: horizon (16 at commit d0508b9, where 4 is commented out; 4 in an earlier version)
     n_obs_steps: int = 2  # config/dp3.yaml: n_obs_steps
@@ -74,10 +75,10 @@ class DP3Config:
     set_alpha_to_one: bool = True  # config/dp3.yaml: noise_scheduler.set_alpha_to_one
     steps_offset: int = 0  # config/dp3.yaml: noise_scheduler.steps_offset
     prediction_type: str = "sample"  # config/dp3.yaml: noise_scheduler.prediction_type
-    num_inference_steps: int = 10  # config/dp3.yaml: policy.num_inference_steps
+    num_inference_steps: int = hp(10, inference=True)  # config/dp3.yaml: policy.num_inference_steps
 
     # ---- EMA (diffusion_policy EMAModel schedule) ----
-    use_ema: bool = True  # config/dp3.yaml: training.use_ema (evaluation with the EMA weights)
+    use_ema: bool = hp(True, inference=True)  # config/dp3.yaml: training.use_ema (evaluation with the EMA weights)
     ema_power: float = 0.75  # config/dp3.yaml: ema.power
     ema_inv_gamma: float = 1.0  # config/dp3.yaml: ema.inv_gamma
     ema_min_value: float = 0.0  # config/dp3.yaml: ema.min_value
@@ -100,9 +101,9 @@ class DP3Config:
     log_every: int = 25  # loss-curve resolution (steps averaged per point); not in the official code
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        """The method config, hashed into every record's key (``bench.config.config_dict``)."""
+        return config_dict(self)
 
     def train_dict(self) -> dict:
         """The part of the config that defines the trained weights (the checkpoint's key)."""
-        return {k: v for k, v in self.to_dict().items() if k not in INFERENCE_ONLY}
+        return config_train_dict(self)
