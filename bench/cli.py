@@ -9,32 +9,34 @@
     bench plan --profile paper [--table I|II|III]
     bench protocol [--task T]
     bench perf [--task T]
+    bench compare --task T --setting S [--stream ST] [--seed 1000] [--profile paper] [--results DIR | --file F]
+                  METHOD[:HASH][@ENV] METHOD[:HASH][@ENV]
+    bench records stages|regions --task T --setting S [cell options as compare] METHOD[:HASH] ...
+    bench records order --method M --task T [--setting id] [--seed 0] [--trials 10] [--part i/n]
+    bench records placement --task T [--results DIR]
+    bench report demos|train|expert|keyframes ...   (each writes its report under the results directory)
 
-Bad input (unknown task, setting, method or stream; a missing renderer) prints one line and exits 2.
+``compare`` and ``records`` read committed records (bench.analysis); ``report`` measures and writes the
+reports the README cites (bench.reports). ``bench <command> --help`` describes each.
+
+Bad input (unknown task, setting, method or stream; a missing renderer; no such records) prints one line
+and exits 2, writing nothing.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
+
+from bench.log import quiet_maniskill
 
 EXIT_USAGE = 2
 
 
 class UsageError(Exception):
     pass
-
-
-def _quiet_maniskill() -> None:
-    os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
-    import logging
-    import warnings
-
-    warnings.filterwarnings("ignore")
-    logging.getLogger("mani_skill").setLevel(logging.ERROR)
 
 
 def cmd_list(args) -> int:
@@ -287,7 +289,7 @@ def cmd_tables(args) -> int:
     from bench.evaluator import git_revision, results_dir
     from bench.tables import tables_dir, write_tables
 
-    results = results_dir(args.results)
+    results = results_dir(args.results, published=True)
     if not (results / "runs").is_dir():
         raise UsageError(f"no records under {results}/runs (run `bench run` first, or pass --results DIR)")
     out = write_tables(results, args.seed, revision=git_revision())
@@ -309,7 +311,7 @@ def cmd_plan(args) -> int:
         tables = resolve_tables(args.table)
     except KeyError as e:
         raise UsageError(str(e.args[0])) from None
-    print_plan(plan(tables, profile, args.seed, results_dir(args.results), args.trials), profile, args.json)
+    print_plan(plan(tables, profile, args.seed, results_dir(args.results, published=True), args.trials), profile, args.json)
     return 0
 
 
@@ -317,6 +319,62 @@ def cmd_perf(args) -> int:
     from bench.perf import main as perf_main
 
     return perf_main(args)
+
+
+def cmd_compare(args) -> int:
+    from bench.analysis import CellQuery, RecordsError, compare
+
+    try:
+        c = compare(CellQuery.from_args(args), args.a, args.b)
+    except RecordsError as e:
+        raise UsageError(str(e)) from None
+    print("\n".join(c.lines()))
+    return 0
+
+
+def cmd_records(args) -> int:
+    from bench import analysis
+
+    try:
+        if args.what == "stages":
+            q = analysis.CellQuery.from_args(args)
+            lines = [line for spec in args.methods for line in analysis.stage_lines(q, spec)]
+            print("\n".join(lines))
+        elif args.what == "regions":
+            print("\n".join(analysis.region_lines(analysis.CellQuery.from_args(args), args.method, args.bins, args.list)))
+        elif args.what == "order":
+            for row in analysis.stage_order(args.method, args.task, args.setting, args.trials, args.seed, args.profile,
+                                            args.part, args.results):
+                print(json.dumps(row), flush=True)
+        else:
+            for cell, (same, n) in analysis.placement_diff(args.task, args.results).items():
+                print(f"{args.task} {cell}: {same}/{n} recorded placements unchanged")
+    except analysis.RecordsError as e:
+        raise UsageError(str(e)) from None
+    return 0
+
+
+def cmd_report(args) -> int:
+    from bench import reports
+
+    try:
+        if args.what == "demos":
+            path = reports.demo_report(args.task, args.n, args.relative, args.workers, args.rest_steps, args.results)
+        elif args.what == "train":
+            path, rep = reports.train_report(args.method, args.task, args.profile, args.queries, args.out, args.note,
+                                             args.results, command=args.invocation)
+            print(json.dumps({k: rep[k] for k in ("flatness", "latency_ms")}, indent=1))
+        elif args.what == "expert":
+            path = reports.expert_table(args.task, args.trials, args.seed, args.method, args.cells, args.results)
+        elif args.what == "keyframes":
+            path = reports.keyframe_agreement(args.task, args.n, args.seed, args.tol, args.out, args.results,
+                                              command=args.invocation)
+        else:  # a verb the parser knows and this dispatch does not
+            raise UsageError(f"bench report {args.what}: not implemented")
+    except reports.ReportError as e:
+        raise UsageError(str(e)) from None
+    print(f"wrote {path}")
+    return 0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -342,7 +400,8 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--seed", type=int, default=0, help="base seed (tune on 0; published tables use 1000)")
     pr.add_argument("--profile", default="quick", help="smoke | quick | paper (trials and training budgets)")
     pr.add_argument("--workers", type=int, default=1, help="episodes run in this many processes (same records as 1)")
-    pr.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")
+    pr.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./outputs; "
+                                       "--results results appends to the published records)")
     pr.add_argument("--max-steps", type=int, default=None)
     pr.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     pr.add_argument("--video", metavar="DIR", help="write an mp4 per episode (global camera view)")
@@ -385,7 +444,132 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--task", action="append", help="task(s) for the expert-episode timing; default: all")
     pp.add_argument("--json", action="store_true")
     pp.set_defaults(func=cmd_perf)
+    _add_analysis_parsers(sub)
+    _add_report_parsers(sub)
     return p
+
+
+def _doc(module: str) -> str:
+    """A module docstring's usage block, for a subcommand's --help."""
+    import importlib
+
+    return (importlib.import_module(module).__doc__ or "").split("\n\n")[1]
+
+
+def _add_analysis_parsers(sub) -> None:
+    from bench.analysis import add_cell_arguments
+
+    fmt = argparse.RawDescriptionHelpFormatter
+    pc = sub.add_parser("compare", help="pair two method configs on the same episodes of one cell (McNemar)",
+                        description=(
+                            "Pair two sides of one cell's records: each side's successes with a Wilson 95 % interval, "
+                            "won / lost with McNemar's exact p on the episodes both ran, and the trials alike step for "
+                            "step. A side is METHOD[:HASH_PREFIX][@ENV_PREFIX]: without a hash, the current code's "
+                            "method config; without @ENV, the current code's scene config (sides on different scene "
+                            "configs get no McNemar, only the count of trials alike). Reads records, writes nothing."),
+                        epilog="e.g. bench compare --task pnp_box --setting ood sid-closed:e0bc13 sid-closed:d0665f")
+    add_cell_arguments(pc)
+    pc.add_argument("a", metavar="METHOD[:HASH][@ENV]")
+    pc.add_argument("b", metavar="METHOD[:HASH][@ENV]")
+    pc.set_defaults(func=cmd_compare)
+
+    pr = sub.add_parser("records", help="read a cell's records: stages | regions | order | placement",
+                        formatter_class=fmt, description="Analyses of committed episode records (bench.analysis):\n\n"
+                        + _doc("bench.analysis"))
+    rs = pr.add_subparsers(dest="what", required=True, parser_class=_Parser, metavar="stages|regions|order|placement")
+    st = rs.add_parser("stages", help="per stage: reached, passed, failures by reason, handover norm, passes after a retry",
+                       description="Which stage does a method config fail, and how often does the closed loop's retry "
+                                   "save one? Per stage of one cell, for each side given (a reading aid; writes nothing).")
+    add_cell_arguments(st)
+    st.add_argument("methods", nargs="+", metavar="METHOD[:HASH]")
+    st.set_defaults(func=cmd_records)
+    rg = rs.add_parser("regions", help="successes and failure kinds per bin of each placed object's x, y, yaw",
+                       description="Where in the placement region does a method fail? One side's episodes cut into "
+                                   "--bins equal-count bins along each placed object's x, y and yaw: range, successes / "
+                                   "episodes, timeouts and failures with IK failures (a reading aid; writes nothing).")
+    add_cell_arguments(rg)
+    rg.add_argument("--bins", type=int, default=4)
+    rg.add_argument("--list", action="store_true", help="also every episode, sorted by the first object's y")
+    rg.add_argument("method", metavar="METHOD[:HASH]")
+    rg.set_defaults(func=cmd_records)
+    od = rs.add_parser("order", help="re-run a cell's episodes: final state reached out of stage order? (JSON lines)",
+                       description="Re-runs a cell's episodes exactly as the evaluator does (same jobs, seeds, cached "
+                                   "checkpoint) and prints one JSON line per episode: the in-order outcome, whether it "
+                                   "matches the committed record, and whether (and when first) the task's final check held "
+                                   "in any order. --part i/n runs every n-th episode from the i-th. Writes nothing.")
+    od.add_argument("--method", required=True)
+    od.add_argument("--task", required=True)
+    od.add_argument("--setting", default="id")
+    od.add_argument("--seed", type=int, default=0, help="base seed")
+    od.add_argument("--trials", type=int, default=10)
+    od.add_argument("--profile", default="paper")
+    od.add_argument("--part", default="0/1", help="i/n: every n-th episode from the i-th")
+    od.add_argument("--results", help="where the records to compare with are (default: $SID_BENCH_RESULTS or ./results)")
+    od.set_defaults(func=cmd_records)
+    pl = rs.add_parser("placement", help="recorded placements the current code still draws, per setting@stream",
+                       description="After a change to a task's regions or placement rules: re-draws every recorded "
+                                   "episode of the task (same episode seed and index as bench run) and counts, per "
+                                   "setting@stream, the placements unchanged to the records' 4 decimals. Writes nothing.")
+    pl.add_argument("--task", required=True)
+    pl.add_argument("--results", help="results directory (default: $SID_BENCH_RESULTS or ./results)")
+    pl.set_defaults(func=cmd_records)
+
+
+def _add_report_parsers(sub) -> None:
+    fmt = argparse.RawDescriptionHelpFormatter
+    results_help = "results directory (default: $SID_BENCH_RESULTS or ./results)"
+    pr = sub.add_parser("report", help="measure and write a report: demos | train | expert | keyframes",
+                        formatter_class=fmt, description="Reports written under the results directory with their "
+                        "command and git revision (bench.reports):\n\n" + _doc("bench.reports"))
+    rs = pr.add_subparsers(dest="what", required=True, parser_class=_Parser, metavar="demos|train|expert|keyframes")
+    dm = rs.add_parser("demos", help="the demo pipeline per task -> <results>/demos/<task>.json, report.md",
+                       description="Per task: record the N-demo ID set (timed), derive the 2- and 10-sets, replay the "
+                                   "2-set with ManiSkill's tool, execute the first --relative demos' relative EE actions, "
+                                   "and write <results>/demos/<task>.json and report.md. Resumable (a task at the current "
+                                   "revision is skipped); refuses a dirty tasks/ or bench/.")
+    dm.add_argument("--task", action="append", help="task (repeatable; default: all)")
+    dm.add_argument("--n", type=int, default=100)
+    dm.add_argument("--relative", type=int, default=20)
+    dm.add_argument("--workers", type=int, default=1, help="recording processes (the same set as 1)")
+    dm.add_argument("--rest-steps", type=int, default=40,
+                    help="steps holding the last target for demos not settled within SETTLE_STEPS (40 = 2 s)")
+    dm.add_argument("--results", help=results_help)
+    dm.set_defaults(func=cmd_report)
+    tr = rs.add_parser("train", help="a trained baseline's loss curve, flatness and latency -> <results>/baselines/",
+                       description="Reads the cached checkpoint (never trains: bench train first), copies its loss curve "
+                                   "with its flatness (last 20 %: second half's mean loss / first half's) and times "
+                                   "--queries policy calls on one core; writes <results>/baselines/<method>/<task>_report.json.")
+    tr.add_argument("--method", required=True)
+    tr.add_argument("--task", required=True)
+    tr.add_argument("--profile", default="paper")
+    tr.add_argument("--queries", type=int, default=20)
+    tr.add_argument("--out", default=None, help="write here instead")
+    tr.add_argument("--note", default="", help="how the checkpoint was trained (machine load, resumes)")
+    tr.add_argument("--results", help=results_help)
+    tr.set_defaults(func=cmd_report)
+    ex = rs.add_parser("expert", help="the expert on every (task, setting, stream) cell -> <results>/expert/<method>/",
+                       description="One bench run --json summary per cell, saved as <results>/expert/<method>/"
+                                   "<task>_<setting>@<stream>.json with the revision, and table.md; a cell measured at the "
+                                   "current revision is skipped. Refuses a dirty tasks/ or bench/.")
+    ex.add_argument("--task", action="append", help="task (repeatable; default: all)")
+    ex.add_argument("--trials", type=int, default=20)
+    ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--method", default="expert")
+    ex.add_argument("--cells", default=None, help="SETTING@STREAM,... (default: id@id,ood@ood,dynamic@id,"
+                                                  "dynamic@workspace,clutter@id,clutter@workspace)")
+    ex.add_argument("--results", help=results_help)
+    ex.set_defaults(func=cmd_report)
+    kf = rs.add_parser("keyframes", help="keyframe heuristic vs the expert's labels -> <results>/keyframes_agreement.json",
+                       description="Runs the scripted expert on --n ID episodes per task, segments what a demo records "
+                                   "with bench.keyframes.detect and scores it against the expert's own labels at "
+                                   "±--tol control steps.")
+    kf.add_argument("--task", action="append", help="task (repeatable; default: all)")
+    kf.add_argument("--n", type=int, default=20, help="episodes per task")
+    kf.add_argument("--seed", type=int, default=0, help="base seed (thresholds were tuned on base seed 0)")
+    kf.add_argument("--tol", type=int, default=3, help="match tolerance in control steps")
+    kf.add_argument("--out", default=None, help="default <results>/keyframes_agreement.json")
+    kf.add_argument("--results", help=results_help)
+    kf.set_defaults(func=cmd_report)
 
 
 def _sweep_cache() -> None:
@@ -401,7 +585,8 @@ def _sweep_cache() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    _quiet_maniskill()
+    args.invocation = " ".join(["bench", *(sys.argv[1:] if argv is None else argv)])
+    quiet_maniskill()
     _sweep_cache()
     try:
         return args.func(args)

@@ -300,9 +300,9 @@ class _AttemptRecorder:
 
 def _attempt_worker(task: str, placement: str, seed: int, out_dir: str, jobs, results) -> None:
     """A recording process: attempts from ``jobs`` until None; each outcome (or the error) to ``results``."""
-    from bench.cli import _quiet_maniskill
+    from bench.log import quiet_maniskill
 
-    _quiet_maniskill()
+    quiet_maniskill()
     rec = _AttemptRecorder(task, placement, seed, Path(out_dir))
     try:
         while (a := jobs.get()) is not None:

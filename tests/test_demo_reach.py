@@ -1,14 +1,14 @@
-"""scripts/demo_reach.py and bench.reach.targets_miss: the demos' object-relative path at a new
+"""experiments/demo_reach/demo_reach.py and bench.reach.targets_miss: the demos' object-relative path at a new
 placement, and whether the arm's IK reaches it."""
 
 from __future__ import annotations
 
 import numpy as np
-from script_loader import load_script
+from experiment_loader import load_experiment
 
 from tasks.geometry import so3_exp
 
-dr = load_script("demo_reach")
+dr = load_experiment("demo_reach")
 
 
 def _pose(rotvec, p) -> np.ndarray:

@@ -1,9 +1,9 @@
-"""scripts/flatness_extrapolation.py: prefix ratios and the power-law budget on curves with a known answer."""
+"""experiments/flatness_extrapolation/flatness_extrapolation.py: prefix ratios and the power-law budget on curves with a known answer."""
 
 import pytest
-from script_loader import load_script
+from experiment_loader import load_experiment
 
-fx = load_script("flatness_extrapolation")
+fx = load_experiment("flatness_extrapolation")
 
 
 def power_law_curve(l_inf: float, c: float, a: float, steps: int = 8000, every: int = 25) -> list[list[float]]:

@@ -4,15 +4,15 @@
   camera at the perturbed EE pose (Chamfer ≤ 5 mm after culling), on 20 frames of expert approaches;
 - one executed field step on a static object moves the ground-truth T^c_obj to the predicted x';
 - the segmentation-corruption model's erosion of a rendered segment by r px equals the renderer's
-  own mask of it eroded by r px (session 17 found the teapot losing up to 2.5× its stated erosion).
+  own mask of it eroded by r px (experiments/dynamic_split/ found the teapot losing up to 2.5× its stated erosion).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+from experiment_loader import load_experiment
 from scipy.spatial import cKDTree
-from script_loader import load_script
 
 import tasks
 from bench.observations import observe_proprio, observe_wrist_cloud
@@ -84,14 +84,14 @@ def test_executed_field_step_moves_the_object_in_camera_to_x_next(pnp_env):
     assert np.rad2deg(rotation_angle(got[:3, :3].T @ x_next[:3, :3])) < 1.0
 
 
-erosion_check = load_script("erosion_check")
+erosion_check = load_experiment("erosion_fix", "erosion_check")
 
 
 def test_erosion_of_rendered_segments_matches_the_renderer_mask():
     env = gym.make("SID-PourWater-v0", placement="id")
     try:
         u = env.unwrapped
-        env.reset(seed=0)  # the view session 17 measured: its teapot lost 2.5× the stated erosion
+        env.reset(seed=0)  # the view experiments/dynamic_split/ measured: its teapot lost 2.5× the stated erosion
         for _ in range(5):
             env.step(u.look_action())
         segs, K, size = erosion_check.rendered_segments(env, list(u.object_keys))

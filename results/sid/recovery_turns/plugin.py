@@ -1,9 +1,0 @@
-"""Session 16 experiment: SID-closed with the 1st Recovery's look pose turned -30 deg about the TCP's y
-(session 13's probe, results/sid/held_view_pour_water.txt). Tuning seed 0 only."""
-from sid.method import SIDClosed
-
-
-class ClosedTurns(SIDClosed):
-    name = "sid-closed-turn30"
-    # "always": every stage's first Recovery turns (session 37 made the turn sid-closed's default, scoped "holding")
-    overrides = {**SIDClosed.overrides, "recovery_turns": ((0.0, -0.52, 0.0),), "recovery_turns_when": "always"}
