@@ -124,7 +124,7 @@ def code_version(task: str) -> str:
 
 
 def demo_set_id(task: str, placement: str, n: int, seed: int) -> str:
-    from bench.evaluator import env_hash
+    from bench.env_config import env_hash
 
     if placement not in PLACEMENTS:
         raise DemoError(f"unknown placement {placement!r}; choose from {', '.join(PLACEMENTS)}")

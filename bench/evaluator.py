@@ -26,7 +26,8 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from bench.atomic import write_json_atomic
-from bench.contract import EpisodeContext, Profile, config_hash, method_hash
+from bench.contract import EpisodeContext, Profile, method_hash
+from bench.env_config import env_config, env_hash
 from bench.records import KEY_FIELDS, RecordWriter, done_keys, read_records, record_key
 from bench.seeding import episode_seed
 
@@ -79,26 +80,6 @@ def streams_for(method, setting: str) -> list[str]:
         raise EvaluationError(f"method {method.name!r} declares eval_streams {tuple(method.eval_streams)}, "
                               f"none of {setting!r}'s streams {streams}")
     return mine
-
-
-def env_config(task: str, setting: str, stream: str, max_steps: int | None = None) -> dict:
-    """Everything that defines the episodes of a (task, setting, stream): hashed into every record key."""
-    import tasks
-    from tasks.settings import get_setting
-
-    info = tasks.get_task(task)
-    cls = info.env_cls
-    s = get_setting(setting)
-    return {
-        "env_id": info.env_id, "task": task, "setting": setting, "stream": stream, "placement": s.streams[stream],
-        "clutter": s.clutter, "disturbances": [repr(c) for c in cls.disturbance_cases] if s.disturbances else [],
-        "max_steps": int(max_steps or cls.max_steps), "placement_spec": repr(cls.placement_spec),
-        "look_tcp": list(cls.look_tcp), "stages": [[st.object_key, st.task_key] for st in cls.stages],
-    }
-
-
-def env_hash(task: str, setting: str, stream: str, max_steps: int | None = None) -> str:
-    return config_hash(env_config(task, setting, stream, max_steps))
 
 
 @lru_cache(maxsize=1)

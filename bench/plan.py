@@ -22,7 +22,8 @@ def episode_times(records: list[dict]) -> dict[tuple[str, str], float]:
 
 
 def plan(tables: list[PaperTable], profile: Profile, base_seed: int, results: Path, trials: int | None = None) -> list[dict]:
-    from bench.evaluator import default_methods, env_hash, streams_for
+    from bench.env_config import env_hash
+    from bench.evaluator import default_methods, streams_for
     from bench.registry import load_method, registered
 
     records = read_all(results).records

@@ -98,7 +98,7 @@ class Cell:
 def current_env_hash(task: str, setting: str, stream: str) -> str | None:
     """The env-config hash the current code gives (task, setting, stream); None for a task or setting
     it does not know (records of a plugin's own scene)."""
-    from bench.evaluator import env_hash
+    from bench.env_config import env_hash
 
     try:
         return env_hash(task, setting, stream)

@@ -64,7 +64,7 @@ import numpy as np
 
 from bench.dataset import trajectory_names
 from bench.keyframes import detect
-from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee_perturbation, frustum_mask
+from sid.reproject import camera_transform_for_ee_perturbation, ee_perturbation, frustum_mask, sample_perturbations
 from tasks.geometry import inv, rot6d, transform_points
 
 ACTION_DIM = 11  # xyz (3) + rot6d (6) + gripper command + termination
@@ -229,14 +229,14 @@ class Augmenter:
         n_seg = len(frames.segments)
         # one ID perturbation per augmented trajectory and stage segment; trajectory 0 is the demo itself
         per_demo = cfg.n_aug_trajectories // max(1, len({s.demo for s in frames.segments}))  # 0: no augmentation
-        self.xi = _sample_scaled(n_seg * per_demo, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng).reshape(n_seg, per_demo, 6)
+        self.xi = sample_perturbations(n_seg * per_demo, cfg.id_max_trans, cfg.id_max_rot, 0.0, 1.0, rng).reshape(n_seg, per_demo, 6)
         self.xi = np.concatenate([np.zeros((n_seg, 1, 6)), self.xi], axis=1)
         # the in-hand offset Δ of each (segment, trajectory): zero for the demo itself and for segments
         # that start without a held object; drawn only when enabled (the draws above stay as they were)
         self.delta = np.zeros_like(self.xi)
         if cfg.in_hand_max_trans > 0 or cfg.in_hand_max_rot > 0:
             held = held_at_start(frames)
-            d = _sample_scaled(n_seg * per_demo, cfg.in_hand_max_trans, cfg.in_hand_max_rot, 0.0, 1.0, rng)
+            d = sample_perturbations(n_seg * per_demo, cfg.in_hand_max_trans, cfg.in_hand_max_rot, 0.0, 1.0, rng)
             self.delta[:, 1:] = d.reshape(n_seg, per_demo, 6) * held[:, None, None]
         # action chunks of every frame, unperturbed, with their padding mask (past the segment's end)
         H = cfg.horizon
@@ -259,13 +259,13 @@ class Augmenter:
         steps = self.chunk_t[rows]  # (B, H+1) demo steps of the chunk (clamped at the segment end)
         t0 = f.t[rows]
         # (B, H+1, 4, 4): the trajectory's ξ scaled by the decay at each chunk step, after its in-hand offset Δ
-        D = _perturbation(self.delta[f.seg[rows], traj])
+        D = ee_perturbation(self.delta[f.seg[rows], traj])
         s = decay(steps, start[:, None], rend[:, None], cfg.id_schedule)
-        T_aug = D[:, None] @ _perturbation(s[..., None] * xi[:, None, :])
+        T_aug = D[:, None] @ ee_perturbation(s[..., None] * xi[:, None, :])
         # the commanded target of chunk step i carries the perturbation the arm must reach at i+1; with
         # a tracking gain κ < 1 it leads by the change the arm would otherwise miss (module docstring)
         s_cmd = s[:, :-1] + (s[:, 1:] - s[:, :-1]) / cfg.tracking_gain
-        T_cmd = T_aug[:, 1:] if cfg.tracking_gain == 1.0 else D[:, None] @ _perturbation(s_cmd[..., None] * xi[:, None, :])
+        T_cmd = T_aug[:, 1:] if cfg.tracking_gain == 1.0 else D[:, None] @ ee_perturbation(s_cmd[..., None] * xi[:, None, :])
         acts = np.zeros((B, cfg.horizon, ACTION_DIM), np.float32)
         for b in range(B):
             d = segs[b].demo
@@ -279,16 +279,16 @@ class Augmenter:
         pts, mask = self._observation(rows, T_aug[:, 0], demos, D_held)
         c = f.close[rows]
         s_close = decay(c, start, rend, cfg.id_schedule)
-        T_aug_close = D @ _perturbation(s_close[:, None] * xi)
+        T_aug_close = D @ ee_perturbation(s_close[:, None] * xi)
         out = {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows], "action": acts,
                "pad": self.pad[rows], "progress": self._progress(rows, T_aug_close, T_aug[:, 0]), "rows": rows,
                "T_aug": T_aug, "T_in_hand": D}
         if cfg.id_floor > 0:  # the ID head's own positives (SIDConfig.id_floor); no draws while off
             ok = f.target_ok[rows]
             s_id, s_id_close = (np.where(ok, np.maximum(v, cfg.id_floor), v) for v in (s[:, 0], s_close))
-            T_id = D @ _perturbation(s_id[:, None] * xi)
+            T_id = D @ ee_perturbation(s_id[:, None] * xi)
             out["id_points"], out["id_mask"] = self._observation(rows, T_id, demos, D_held)
-            out["id_progress"] = self._progress(rows, D @ _perturbation(s_id_close[:, None] * xi), T_id)
+            out["id_progress"] = self._progress(rows, D @ ee_perturbation(s_id_close[:, None] * xi), T_id)
             out["T_id"] = T_id
         return out
 
@@ -296,8 +296,8 @@ class Augmenter:
         f, cfg, rng = self.f, self.cfg, self.rng
         ok = np.flatnonzero(f.target_ok)
         rows = ok[rng.integers(len(ok), size=B)]
-        xi = _sample_scaled(B, cfg.id_max_trans, cfg.id_max_rot, cfg.ood_outer[0], cfg.ood_outer[1], rng)
-        T_aug = _perturbation(xi)
+        xi = sample_perturbations(B, cfg.id_max_trans, cfg.id_max_rot, cfg.ood_outer[0], cfg.ood_outer[1], rng)
+        T_aug = ee_perturbation(xi)
         pts, mask = self._observation(rows, T_aug, [f.segments[s].demo for s in f.seg[rows]])
         T_close = np.broadcast_to(np.eye(4), T_aug.shape)  # a disturbance moves the hand now, not at the grasp
         return {"points": pts, "mask": mask, "width": f.width[rows], "task": f.task[rows],

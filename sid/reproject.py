@@ -99,7 +99,7 @@ def augment_actions(actions_rel: np.ndarray, T_aug: np.ndarray) -> np.ndarray:
     return inv(P[:-1]) @ a @ P[1:]
 
 
-def _perturbation(xi: np.ndarray) -> np.ndarray:
+def ee_perturbation(xi: np.ndarray) -> np.ndarray:
     """[Δp, ω] (…, 6) → the EE-frame perturbation T^{ee}_{ee_aug} = (Δp, Exp(ω)) (…, 4, 4)."""
     T = np.zeros(xi.shape[:-1] + (4, 4))
     T[..., :3, :3] = so3_exp(xi.reshape(-1, 6)[:, 3:]).reshape(xi.shape[:-1] + (3, 3))
@@ -108,7 +108,7 @@ def _perturbation(xi: np.ndarray) -> np.ndarray:
     return T
 
 
-def _sample_scaled(n: int, max_trans: float, max_rot: float, m_low: float, m_high: float, rng: np.random.Generator) -> np.ndarray:
+def sample_perturbations(n: int, max_trans: float, max_rot: float, m_low: float, m_high: float, rng: np.random.Generator) -> np.ndarray:
     """n perturbation vectors [Δp, ω] (n, 6): range magnitude m ~ U[m_low, m_high] (:func:`perturbation_magnitude`),
     direction uniform on the unit 6-sphere of range-normalised coordinates [Δp/max_trans, ω/max_rot]."""
     u = rng.normal(size=(n, 6))
@@ -142,10 +142,10 @@ def decaying_perturbations(
         raise ValueError(f"n_steps must be ≥ 1, got {n_steps}")
     if schedule not in ("cosine", "linear"):
         raise ValueError(f"unknown schedule {schedule!r}; expected 'cosine' or 'linear'")
-    xi = _sample_scaled(1, max_trans, max_rot, 0.0, 1.0, rng)[0]
+    xi = sample_perturbations(1, max_trans, max_rot, 0.0, 1.0, rng)[0]
     t = np.linspace(0.0, 1.0, n_steps) if n_steps > 1 else np.ones(1)
     s = 0.5 * (1.0 + np.cos(np.pi * t)) if schedule == "cosine" else 1.0 - t
-    return _perturbation(s[:, None] * xi)
+    return ee_perturbation(s[:, None] * xi)
 
 
 def outer_perturbations(
@@ -168,4 +168,4 @@ def outer_perturbations(
         raise ValueError(f"outer range must satisfy 1 < low ≤ high, got {outer}")
     if hi * max_rot > np.pi:
         raise ValueError(f"outer[1]·max_rot = {hi * max_rot:.3f} rad exceeds π")
-    return _perturbation(_sample_scaled(n_steps, max_trans, max_rot, lo, hi, rng))
+    return ee_perturbation(sample_perturbations(n_steps, max_trans, max_rot, lo, hi, rng))

@@ -132,12 +132,12 @@ def test_env_hash_is_the_same_in_every_process():
     import subprocess
     import sys
 
-    from bench.evaluator import env_hash
+    from bench.env_config import env_hash
     from tasks.settings import SETTINGS
 
     cells = [(t, s, st) for t in ("pnp_box", "multi_pnp_box", "hang_tape", "open_drawer") for s in SETTINGS
              for st in SETTINGS[s].streams]
-    code = ("import json, sys; from bench.evaluator import env_hash; "
+    code = ("import json, sys; from bench.env_config import env_hash; "
             "print(json.dumps([env_hash(*c) for c in json.loads(sys.argv[1])]))")
     out = subprocess.run([sys.executable, "-c", code, json.dumps(cells)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]

@@ -163,7 +163,7 @@ def test_a_cell_prefers_the_current_scene_config_and_marks_one_recorded_on_an_ea
     assert "50 [24, 76] n=10†" in md and "50 [15, 85] n=4*" in md
     assert "† act pnp_box ood@ood: recorded on an earlier scene config (env old; the current code's is new)" in md
     # the real tasks' current hashes: the recorded config of a task that changed is judged stale
-    from bench.evaluator import env_hash
+    from bench.env_config import env_hash
     from bench.tables import current_env_hash
 
     assert current_env_hash("pnp_box", "ood", "ood") == env_hash("pnp_box", "ood", "ood")

@@ -28,7 +28,7 @@ from sid.perception import (
     segment_pixels,
 )
 from sid.pipeline import SIDController, route
-from sid.reproject import _perturbation, perturbation_magnitude
+from sid.reproject import ee_perturbation, perturbation_magnitude
 from sid.training import flow_weight
 from tasks.geometry import inv, rot6d, rot6d_to_matrix, so3_exp, transform_points
 
@@ -858,7 +858,7 @@ def test_id_floor_perturbs_the_id_heads_positives_after_contact_only():
         m = perturbation_magnitude(T_id, cfg.id_max_trans, cfg.id_max_rot)
         if late[i]:
             assert np.allclose(b["T_aug"][i, 0], np.eye(4), atol=1e-12)  # the policy's sample: the demo
-            assert any(np.allclose(T_id, _perturbation(0.5 * x), atol=1e-9) for x in xi[i])  # f·ξ of its trajectory
+            assert any(np.allclose(T_id, ee_perturbation(0.5 * x), atol=1e-9) for x in xi[i])  # f·ξ of its trajectory
         else:
             assert m >= perturbation_magnitude(b["T_aug"][i, 0], cfg.id_max_trans, cfg.id_max_rot) - 1e-9
         seen = transform_points(inv(ee[t] @ T_id @ T_ee_c), obj_w[None])[0]

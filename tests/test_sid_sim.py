@@ -18,7 +18,7 @@ import tasks
 from bench.observations import observe_proprio, observe_wrist_cloud
 from sid.motion_field import camera_motion_for, ee_motion_for
 from sid.probe import set_tcp_kinematic
-from sid.reproject import _perturbation, _sample_scaled, camera_transform_for_ee_perturbation, reproject
+from sid.reproject import camera_transform_for_ee_perturbation, ee_perturbation, reproject, sample_perturbations
 from sid.se3 import apply_twist
 from tasks.geometry import ee_pose_action, rotation_angle
 from tasks.perception import WRIST, intrinsic, object_in_camera
@@ -49,8 +49,8 @@ def test_reprojection_matches_rendering_at_the_perturbed_ee(pnp_env):
                 key = u.stages[0].object_key
                 P = _target_points(env, key)
                 T_ee_c = observe_wrist_cloud(env, None)["T_ee_c"].astype(np.float64)
-                xi = _sample_scaled(1, 0.04, 0.26, 0.5, 1.0, rng)[0]  # in the ID range of SIDConfig
-                T_aug = _perturbation(xi)
+                xi = sample_perturbations(1, 0.04, 0.26, 0.5, 1.0, rng)[0]  # in the ID range of SIDConfig
+                T_aug = ee_perturbation(xi)
                 state = u.get_state_dict()
                 assert set_tcp_kinematic(env, u.tcp_pose() @ T_aug)
                 rendered = _target_points(env, key)
