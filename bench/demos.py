@@ -79,7 +79,7 @@ class DemoSet:
         return json.loads((self.path / "meta.json").read_text())
 
 
-_TASKS_IMPORT = re.compile(r"^\s*(?:from\s+tasks\.(\w+)\s+import|import\s+tasks\.(\w+))", re.M)
+_TASKS_IMPORT = re.compile(r"^\s*(?:from\s+(tasks(?:\.\w+)+)\s+import|import\s+(tasks(?:\.\w+)+))", re.M)
 
 
 def demo_code_paths(task: str) -> list[str]:
@@ -91,14 +91,14 @@ def demo_code_paths(task: str) -> list[str]:
     import tasks
 
     repo = Path(__file__).resolve().parents[1]
-    module = tasks.get_task(task).env_cls.__module__.rsplit(".", 1)[-1]
-    todo, found = [f"tasks/{module}.py", "tasks/__init__.py", "bench/demos.py", "bench/observations.py"], set()
+    module = tasks.get_task(task).env_cls.__module__.replace(".", "/")
+    todo, found = [f"{module}.py", "tasks/__init__.py", "bench/demos.py", "bench/observations.py"], set()
     while todo:
         path = todo.pop()
         if path in found or not (repo / path).is_file():
             continue
         found.add(path)
-        todo += [f"tasks/{a or b}.py" for a, b in _TASKS_IMPORT.findall((repo / path).read_text())]
+        todo += [(a or b).replace(".", "/") + ".py" for a, b in _TASKS_IMPORT.findall((repo / path).read_text())]
     return sorted(found)
 
 

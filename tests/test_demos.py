@@ -71,7 +71,7 @@ def test_recording_in_two_processes_gives_the_same_set(cache):
 
 def test_maniskill_replay_tool_replays_the_demo(pnp_demo):
     meta = json.loads(pnp_demo.h5.with_suffix(".json").read_text())
-    assert meta["env_info"]["env_id"] == "tasks.pnp_box:SID-PnPBox-v0"
+    assert meta["env_info"]["env_id"] == "tasks.envs.pnp_box:SID-PnPBox-v0"
     r = subprocess.run([sys.executable, "-m", "mani_skill.trajectory.replay_trajectory", "--traj-path", str(pnp_demo.h5),
                         "--use-first-env-state"], capture_output=True, text=True, timeout=600, cwd=pnp_demo.path,
                        env={**os.environ})
@@ -227,10 +227,10 @@ def test_a_task_demo_id_hashes_its_own_scene_and_what_it_imports():
     from bench.demos import demo_code_paths
 
     hang = demo_code_paths("hang_cup")
-    assert {"tasks/hang_cup.py", "tasks/base.py", "tasks/robot.py", "bench/demos.py", "bench/observations.py",
+    assert {"tasks/envs/hang_cup.py", "tasks/base.py", "tasks/robot.py", "bench/demos.py", "bench/observations.py",
             "tasks/perception.py"} <= set(hang)
-    assert "tasks/pnp_box.py" not in hang and "tasks/pour_water.py" not in hang
-    assert "tasks/pnp_box.py" in demo_code_paths("multi_pnp_box")  # it builds on pnp_box's phases
+    assert "tasks/envs/pnp_box.py" not in hang and "tasks/envs/pour_water.py" not in hang
+    assert "tasks/envs/pnp_box.py" in demo_code_paths("multi_pnp_box")  # it builds on pnp_box's phases
 
 
 def test_the_demo_code_version_follows_code_not_comments():

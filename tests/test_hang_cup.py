@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import tasks  # noqa: F401  (registers the envs)
+from tasks.envs.hang_cup import GRIP_DEPTH, HANG_S, HangCupEnv
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN
 from tasks.geometry import ee_pose_action, inv, look_down, yaw_matrix
-from tasks.hang_cup import GRIP_DEPTH, HANG_S, HangCupEnv
 
 
 @pytest.fixture(scope="module")

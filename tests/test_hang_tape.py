@@ -4,7 +4,7 @@ import pytest
 import torch
 
 import tasks  # noqa: F401  (registers the envs)
-from tasks.hang_tape import HOLDS, Planner, nominal_in_hand, peg_frame, s_hang
+from tasks.envs.hang_tape import HOLDS, Planner, nominal_in_hand, peg_frame, s_hang
 
 
 @pytest.fixture(scope="module")

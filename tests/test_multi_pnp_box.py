@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 import torch
 
+from tasks.envs.multi_pnp_box import SLOTS
 from tasks.geometry import pq_to_matrix
-from tasks.multi_pnp_box import SLOTS
 
 
 @pytest.fixture(scope="module")

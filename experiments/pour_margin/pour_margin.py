@@ -41,7 +41,7 @@ def main() -> int:
     from bench.demos import SETTLE_STEPS, execute_relative, record_demo_set
     from bench.evaluator import demo_workers
     from bench.reports import code_is_dirty, git_short_rev
-    from tasks.pour_water import WaterSpec
+    from tasks.envs.pour_water import WaterSpec
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20)

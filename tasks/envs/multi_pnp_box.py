@@ -10,8 +10,8 @@ from mani_skill.utils.structs.pose import Pose
 from tasks.base import ROBOT_BASE, SIDTaskEnv, Stage, TaskInfo
 from tasks.box import BOX_REACH_LIMIT, BoxSpec, box_placement_rule, build_box, flap_angle, inside_box
 from tasks.disturbances import DisturbanceCase, Trigger
+from tasks.envs.pnp_box import build_object, flap_phases, pick_phases, place_phases, return_phase
 from tasks.expert import GRIPPER_CLOSED, GRIPPER_OPEN, ScriptedExpert
-from tasks.pnp_box import build_object, flap_phases, pick_phases, place_phases, return_phase
 from tasks.regions import PlacementSpec, Region
 
 OBJECTS = {
