@@ -1,6 +1,6 @@
 """Is a path within the arm's reach? A kinematic check with the controller's own IK.
 
-Used by ``scripts/reach_check.py`` (the expert's path per episode), ``scripts/demo_reach.py`` (the
+Used by ``experiments/reach_check/`` (the expert's path per episode), ``experiments/demo_reach/`` (the
 demos' object-relative path replayed at an episode's placement) and the placement-rule tests: a
 region is "reachable" (docs/design.md §6) when the expert's planned targets are, not only when the
 expert eventually succeeds by pressing against its reach limit.

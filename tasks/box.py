@@ -29,7 +29,7 @@ BOX_REACH_LIMIT = ("the flap push starts 11 cm in front of the box and ends 17 c
                    "[-0.25, 0.06] (0.37-0.68 m from the base), y widened to 56 cm; yaw 45 deg; and the whole push "
                    "path within FLAP_PUSH_REACH of the base (FlapReach)")
 # The top-down hand at the push height reaches 0.80 m from the arm's base axis (measured with the
-# controller's IK, scripts/reach_check.py: the IK miss is ≈ r − 0.802 m beyond it); placements whose push
+# controller's IK, experiments/reach_check/: the IK miss is ≈ r − 0.802 m beyond it); placements whose push
 # path comes within 2 cm of that are refused (FlapReach). The ID region's farthest push point: 0.775 m.
 FLAP_PUSH_REACH = 0.78
 FLAP_PUSH_DEGREES = (10, 20, 30, 40, 50, 60, 70, 80, 85)  # the push's waypoints; open at 75°, further runs out of reach
@@ -144,7 +144,7 @@ class FlapKeepout:
 class FlapReach:
     """A placement rule: the flap push's TCP path (``path``, box-frame xy) stays within ``radius`` of
     the arm's base axis at ``base_xy``. Without it a box far out and turned toward +yaw puts the end of
-    the push up to 10 cm beyond the arm's reach (session 21: 14 of pnp_box's 50 ``ood`` episodes at
+    the push up to 10 cm beyond the arm's reach (before the rule: 14 of pnp_box's 50 ``ood`` episodes at
     base seed 1000), where no demonstrated push can be replayed and the expert itself only opens the
     flap by pressing against its reach limit (13–153 IK failures an episode)."""
 

@@ -34,7 +34,7 @@ WRIST_CAMERA_UID = "hand_camera"
 WRIST_CAMERA_SIZE = 384  # ≥ 256²; 384² gives a 5 cm object ≥ 300 points at the look pose (cost barely grows)
 WRIST_CAMERA_FOV = np.pi / 2
 DECIMATE_FACES = 1000  # per visual mesh geometry; the links are smooth castings. 3000 → 1000 took the wrist
-# capture from a median 12.8 to 10.9 ms along a pnp_box expert episode (session 13, /tmp probe over 8 states);
+# capture from a median 12.8 to 10.9 ms along a pnp_box expert episode (a probe over 8 states);
 # the 128² global image and the 384² wrist view look the same at these sizes
 _SRC_URDF = Path(PACKAGE_ASSET_DIR) / "robots/panda/panda_v3.urdf"
 

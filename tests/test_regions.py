@@ -69,7 +69,7 @@ def test_region_rejects_id_outside_workspace():
 @pytest.mark.parametrize("task", ["pnp_box", "multi_pnp_box"])
 def test_box_placements_keep_the_flap_push_within_reach(task):
     """The push path of every sampled box placement stays within FLAP_PUSH_REACH of the arm's base
-    axis; the rule refuses a box far out and turned toward +yaw (session 21: ood trial 16 at base
+    axis; the rule refuses a box far out and turned toward +yaw (before the rule: ood trial 16 at base
     seed 1000, whose push ended 9.5 cm beyond reach) and keeps the whole ID region."""
     from tasks.base import ROBOT_BASE
     from tasks.box import FLAP_PUSH_REACH, BoxSpec, flap_reach

@@ -320,7 +320,7 @@ def test_stage_start_field_slides_first_then_p_id_routes():
 def test_stage_start_field_is_closed_loop_only_and_keeps_checkpoints_and_open_hash():
     off = replace(SIDConfig(), stage_start_field=False)
     assert "stage_start_field" not in off.to_dict()  # records made before the option keep their hashes
-    assert SIDConfig().to_dict()["stage_start_field"] is True  # the closed-loop default (session 34)
+    assert SIDConfig().to_dict()["stage_start_field"] is True  # the closed-loop default (experiments/eps_id/)
     assert SIDConfig().train_dict() == off.train_dict()  # routing only: one checkpoint for both
     assert SIDOpen().cfg.stage_start_field is False and SIDClosed().cfg.stage_start_field is True
     assert "stage_start_field" not in SIDOpen().config()
@@ -411,7 +411,7 @@ def test_recoveries_turn_about_the_tcp_as_configured():
 def test_recovery_turns_when_holding_turn_only_the_recoveries_with_an_object_in_hand():
     from tasks.geometry import rotation_angle
 
-    cfg = SIDConfig()  # the default (session 37): the first Recovery turns −30° about the TCP's y while holding
+    cfg = SIDConfig()  # the default (experiments/held_turn/): the first Recovery turns −30° about the TCP's y while holding
     assert cfg.recovery_turns == ((0.0, -0.52, 0.0),) and cfg.recovery_turns_when == "holding"
     assert "recovery_turns_when" in cfg.to_dict() and "recovery_turns_when" not in replace(cfg, recovery_turns_when="always").to_dict()
     unturned = replace(cfg, recovery_turns=(), recovery_turns_when="always")
@@ -653,7 +653,7 @@ def test_confusion_switches_to_the_lookalike_and_back():
 
 def test_confusion_only_with_a_lookalike_of_the_queried_object():
     """pnp_box's look-alike is a cube of the pick object's size: the tracker may drift onto it while it
-    tracks the object, never while it tracks the box (until session 20 it could)."""
+    tracks the object, never while it tracks the box (experiments/lookalike_fix/)."""
     pts = np.concatenate([np.zeros((60, 3)) + [0, 0, 0.3], np.zeros((60, 3)) + [0.1, 0, 0.3]])
     T = _pose(p=(0, 0, 0.3))
     wc = {"labels": ["box", "object", "gripper"], "points": pts.astype(np.float32), "label": np.repeat([0, 1], 60),
