@@ -29,6 +29,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from bench.log import quiet_maniskill
 
@@ -81,6 +82,7 @@ def cmd_run(args) -> int:
     import tasks
     from bench.contract import get_profile
     from bench.evaluator import EvaluationError, cell_records, default_methods, evaluate, results_dir, streams_for
+    from bench.progress import progress as bar_of
     from bench.renderer_check import RendererUnavailable, check_renderer
     from tasks.settings import get_setting
 
@@ -116,6 +118,7 @@ def cmd_run(args) -> int:
               f"profile {profile.name}, {args.workers} worker(s)", file=sys.stderr)
 
     counts: dict = {}  # cell → [episodes run now, successes among them]
+    bars: dict = {}  # cell → its bar (bench.progress), from the cell's first finished episode
 
     def progress(cell, res):
         c = counts.setdefault(id(cell), [0, 0])
@@ -123,9 +126,21 @@ def cmd_run(args) -> int:
         c[1] += bool(res["success"])
         if not args.json:
             before = cell.trials - len(cell.jobs)
-            print(f"[{cell.method.name} {args.task} {args.setting}@{cell.stream}] {before + c[0]}/{cell.trials} episodes"
-                  + (f" ({before} recorded before)" if before else "") + f", success {c[1]}/{c[0]}",
-                  file=sys.stderr, flush=True)
+            name = f"[{cell.method.name} {args.task} {args.setting}@{cell.stream}]"
+            post = f"success {c[1]}/{c[0]}" + (f", {before} recorded before" if before else "")
+            if id(cell) not in bars:  # rate and ETA from the episodes after this one
+                bars[id(cell)] = bar_of(cell.trials, name, "ep", initial=before + c[0], postfix=post)
+            else:
+                bars[id(cell)].set_postfix_str(post, refresh=False)
+                bars[id(cell)].update(1)
+            bar, last = bars[id(cell)], c[0] == len(cell.jobs)
+            quiet = bar.disable  # (a closed tqdm bar is disabled too)
+            if last:
+                bar.close()
+            if quiet and (last or c[0] % max(1, len(cell.jobs) // 10) == 0):  # off a terminal: ≤ 11 lines a cell
+                print(f"{name} {before + c[0]}/{cell.trials} episodes"
+                      + (f" ({before} recorded before)" if before else "") + f", success {c[1]}/{c[0]}",
+                      file=sys.stderr, flush=True)
 
     results = results_dir(args.results)
     t0 = time.time()
@@ -135,6 +150,9 @@ def cmd_run(args) -> int:
                                   command=" ".join(["bench", *sys.argv[1:]]), progress=progress)
     except EvaluationError as e:
         raise UsageError(str(e)) from None
+    finally:
+        for b in bars.values():
+            b.close()
     summaries = []
     for c in cells:
         recs = cell_records(run_dir / "episodes.jsonl", c, args.task, args.setting, trials, args.seed)
@@ -225,6 +243,34 @@ def cmd_protocol(args) -> int:
     return 0
 
 
+class _DemoProgress:
+    """record_demo_set's progress callback (cmd_demos, cmd_train): a bar (bench.progress) from the
+    first recorded demo on a terminal, a line about every 10 % of the set off one."""
+
+    def __init__(self, task: str, placement: str):
+        self.name, self.t0, self.bar = f"[demos {task} {placement}]", time.time(), None
+
+    def __call__(self, done: int, n: int, attempts: int) -> None:
+        from bench.progress import progress as bar_of
+
+        if self.bar is None:  # rate and ETA from the demos after this one
+            self.bar = bar_of(n, self.name, "demo", initial=done, postfix=f"{attempts} attempts")
+            self.quiet, self.shown = self.bar.disable, 0  # (a closed tqdm bar is disabled too)
+        elif done > self.bar.n:  # (several processes may report the n-th success more than once)
+            self.bar.set_postfix_str(f"{attempts} attempts", refresh=False)
+            self.bar.update(done - self.bar.n)
+        if done == n:  # the bar ends here: its rate is that of the recording, without the merge after it
+            self.bar.close()
+        if self.quiet and done > self.shown and (done == n or done % max(1, n // 10) == 0):
+            self.shown = done
+            print(f"{self.name} {done}/{n} recorded ({attempts} attempts, {time.time() - self.t0:.0f}s)",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def cmd_demos(args) -> int:
     from bench.demos import DemoError, check_demo_file, record_demo_set
     from bench.evaluator import demo_workers
@@ -244,17 +290,14 @@ def cmd_demos(args) -> int:
         tasks.get_task(args.task)
     except KeyError as e:
         raise UsageError(str(e.args[0])) from None
-    t0 = time.time()
-
-    def progress(done, n, attempts):
-        print(f"[demos {args.task} {args.placement}] {done}/{n} recorded ({attempts} attempts, {time.time() - t0:.0f}s)",
-              file=sys.stderr, flush=True)
-
+    progress = _DemoProgress(args.task, args.placement)
     try:
         ds = record_demo_set(args.task, args.n, args.placement, args.seed, progress=progress, force=args.force,
                              workers=demo_workers() if args.workers is None else args.workers)
     except DemoError as e:
         raise UsageError(str(e)) from None
+    finally:
+        progress.close()
     m = ds.meta
     print(f"demo set {ds.id}: {m['n']} demos of {args.task} from {m['placement']} ({m['attempts']} attempts, "
           f"{len(m['failed_seeds'])} failed and retried), {m['size_mb']} MB, recorded in {m['wall_s']}s -> {ds.h5}")
@@ -276,9 +319,16 @@ def cmd_train(args) -> int:
         raise UsageError(str(e.args[0])) from None
     demo_set = NO_DEMOS
     if method.demos is not None and method.demos.n > 0:
-        from bench.demos import demo_set_id
+        from bench.demos import demo_set_id, record_demo_set
+        from bench.evaluator import demo_workers
 
         demo_set = demo_set_id(args.task, method.demos.placement, method.demos.n, DEMO_SEED)
+        progress = _DemoProgress(args.task, method.demos.placement)
+        try:  # the very set trained_policy records (then finds cached), here with its progress shown
+            record_demo_set(args.task, method.demos.n, method.demos.placement, DEMO_SEED, progress=progress,
+                            workers=demo_workers())
+        finally:
+            progress.close()
     job = Job(method.spec, args.task, "id", "id", 0, 0, profile, demo_set)
     _, _, train_s = trained_policy(job)
     print(f"{method.name} on {args.task} (profile {profile.name}, demos {demo_set}): trained or loaded in {train_s:.1f}s")
@@ -292,7 +342,10 @@ def cmd_tables(args) -> int:
     results = results_dir(args.results, published=True)
     if not (results / "runs").is_dir():
         raise UsageError(f"no records under {results}/runs (run `bench run` first, or pass --results DIR)")
-    out = write_tables(results, args.seed, revision=git_revision())
+    # the published results/ of this checkout also refresh the generated blocks of its README and report
+    repo = Path(__file__).resolve().parents[1]
+    docs = (repo / "README.md", repo / "docs" / "reproduction.md") if results.resolve() == repo / "results" else ()
+    out = write_tables(results, args.seed, revision=git_revision(), docs=docs)
     for p in out["problems"]:
         print(f"bench: warning: {p}", file=sys.stderr)
     print(f"{out['records']} records, {out['cells']} cells at base seed {args.seed} (records at seeds {out['seeds']}); "
@@ -373,6 +426,21 @@ def cmd_report(args) -> int:
             raise UsageError(f"bench report {args.what}: not implemented")
     except reports.ReportError as e:
         raise UsageError(str(e)) from None
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_report_html(args) -> int:
+    """The results on one static page (bench.report_html), from the records and what `bench tables` wrote."""
+    from bench.evaluator import git_revision, results_dir
+    from bench.report_html import ReportHtmlError, write_report
+
+    try:
+        path, warnings = write_report(results_dir(args.results, published=True), args.seed, args.out, revision=git_revision())
+    except ReportHtmlError as e:
+        raise UsageError(str(e)) from None
+    for w in warnings:
+        print(f"bench: warning: {w}", file=sys.stderr)
     print(f"wrote {path}")
     return 0
 
@@ -518,10 +586,10 @@ def _add_analysis_parsers(sub) -> None:
 def _add_report_parsers(sub) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
     results_help = "results directory (default: $SID_BENCH_RESULTS or ./results)"
-    pr = sub.add_parser("report", help="measure and write a report: demos | train | expert | keyframes",
+    pr = sub.add_parser("report", help="measure and write a report: demos | train | expert | keyframes | html",
                         formatter_class=fmt, description="Reports written under the results directory with their "
                         "command and git revision (bench.reports):\n\n" + _doc("bench.reports"))
-    rs = pr.add_subparsers(dest="what", required=True, parser_class=_Parser, metavar="demos|train|expert|keyframes")
+    rs = pr.add_subparsers(dest="what", required=True, parser_class=_Parser, metavar="demos|train|expert|keyframes|html")
     dm = rs.add_parser("demos", help="the demo pipeline per task -> <results>/demos/<task>.json, report.md",
                        description="Per task: record the N-demo ID set (timed), derive the 2- and 10-sets, replay the "
                                    "2-set with ManiSkill's tool, execute the first --relative demos' relative EE actions, "
@@ -570,6 +638,17 @@ def _add_report_parsers(sub) -> None:
     kf.add_argument("--out", default=None, help="default <results>/keyframes_agreement.json")
     kf.add_argument("--results", help=results_help)
     kf.set_defaults(func=cmd_report)
+    ht = rs.add_parser("html", help="the tables, figures and videos on one static page -> <results>/report/index.html",
+                       description="Renders what `bench tables` wrote (tables/*.md, figures/*.png, copied next to the page) "
+                                   "and, per main cell of Tables I-III, one success and one failure video found under "
+                                   "<results>/videos/ (bench run --video names them method_task_setting@stream_trial.mp4), "
+                                   "into a self-contained index.html (no script, no network). Reads records, runs nothing; "
+                                   "the page is built in a temp folder and renamed into place.")
+    ht.add_argument("--seed", type=int, default=1000, help="base seed of the records and tables (published: 1000)")
+    ht.add_argument("--out", default=None, help="folder of the page (default <results>/report; seed<S>/ under it for "
+                                                "another seed)")
+    ht.add_argument("--results", help=results_help)
+    ht.set_defaults(func=cmd_report_html)
 
 
 def _sweep_cache() -> None:

@@ -196,7 +196,7 @@ def _stage_ends(stage: np.ndarray, kind: np.ndarray) -> np.ndarray:
 # ≤ 1.5 cm/s, is first met at a swing's turning point; pour_water's water fraction at the 0.6
 # threshold) made the first success marginal, so ManiSkill's replay tool, which checks success at
 # the last step, replayed hang_cup's 2-set 1/2 and the relative-EE execution succeeded within the
-# recorded length on 8/20 (19/20 within 10 more steps; 94b534b, scripts/demo_report.py).
+# recorded length on 8/20 (19/20 within 10 more steps; bench report demos).
 SUCCESS_HOLD_STEPS = 5
 
 

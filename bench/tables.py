@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.atomic import atomic_path, write_text_atomic
+from bench.atomic import write_text_atomic
 from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
 from bench.records import CELL_FIELDS, GROUP_FIELDS, final_state_successes, frame, read_all
 from bench.seeding import REPORT_BASE_SEED
@@ -254,7 +255,35 @@ def _methods_for(table: PaperTable, cells: dict[tuple, Cell]) -> list[str]:
     return ["expert", *table.numbers, *extra]
 
 
-def paper_grid(table: PaperTable, cells: dict[tuple, Cell]) -> Grid:
+def training_flatness(results: Path, cells: dict[tuple, Cell]) -> dict[tuple[str, str], float]:
+    """(method, task) → the flatness ratio of the training behind the method's records of the task:
+    from ``<results>/baselines/<method>/<task>_report.json`` (``bench report train``), used only when
+    the report's demo set is the one the cell's records were trained on."""
+    out = {}
+    for (m, t, _, _), c in cells.items():
+        p = Path(results) / "baselines" / m / f"{t}_report.json"
+        if (m, t) in out or not c.n or not p.is_file():
+            continue
+        rep = json.loads(p.read_text())
+        if rep.get("method") == m and rep.get("demo_set") == c.group[2] and "ratio" in rep.get("flatness", {}):
+            out[(m, t)] = float(rep["flatness"]["ratio"])
+    return out
+
+
+def flatness_note(table: PaperTable, flatness: dict[tuple[str, str], float]) -> list[str]:
+    parts = []
+    for m in dict.fromkeys(m for m, _ in flatness):
+        per = [f"{t} {flatness[(m, t)]:.2f}" for t in table.tasks if (m, t) in flatness]
+        if per:
+            parts.append(f"{PAPER_LABEL.get(m, m)}: " + ", ".join(per))
+    if not parts:
+        return []
+    return ["Training flatness of the rows trained here (mean loss over the second half of the last 20 % of "
+            "training / over its first half; 1.00 = flat; the budgets are CPU-limited, docs/baselines.md): "
+            + "; ".join(parts) + "."]
+
+
+def paper_grid(table: PaperTable, cells: dict[tuple, Cell], flatness: dict[tuple[str, str], float] | None = None) -> Grid:
     header = ["Method", *[f"{t} {s.upper() if s in ('id', 'ood') else s}" for t, s in table.columns]]
     g = Grid(table.key, table.title, header)
     for m in _methods_for(table, cells):
@@ -272,6 +301,7 @@ def paper_grid(table: PaperTable, cells: dict[tuple, Cell]) -> Grid:
                       "dynamic/clutter cells are read from the paper rule's stream: ACT, DP3, π0.5 @id, the others @workspace. "
                       "— : no records at this base seed (`bench run --task T --setting S --method M --seed SEED`). "
                       "* : records of other configs left out; † : recorded on an earlier scene or method config (notes below).")
+    g.notes[1:1] = flatness_note(table, flatness or {})
     return g
 
 
@@ -489,40 +519,6 @@ def update_blocks(doc: Path, grids: dict[str, Grid], preamble: str) -> bool:
     return True
 
 
-def figure(table: PaperTable, cells: dict[tuple, Cell], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    methods = [m for m in _methods_for(table, cells) if any((m, t, s, paper_stream(m, s)) in cells for t, s in table.columns)
-               or m in table.numbers]
-    x = np.arange(len(table.columns))
-    w = 0.8 / max(len(methods), 1)
-    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(table.columns)), 3.6))
-    for i, m in enumerate(methods):
-        off = x - 0.4 + w * (i + 0.5)
-        ours = [cells.get((m, t, s, paper_stream(m, s))) for t, s in table.columns]
-        ys = [c.rate * 100 if c and c.n else np.nan for c in ours]
-        err = np.clip(np.array([[c.rate - wilson(c.k, c.n)[0], wilson(c.k, c.n)[1] - c.rate] if c and c.n
-                                else [0.0, 0.0] for c in ours]).T * 100, 0.0, None)
-        bars = ax.bar(off, ys, w, yerr=err, capsize=2, label=PAPER_LABEL.get(m, m))
-        paper = [table.numbers.get(m, {}).get(col) for col in table.columns]
-        px = [o for o, p in zip(off, paper, strict=True) if p is not None]
-        py = [p for p in paper if p is not None]
-        if py:
-            ax.scatter(px, py, marker="_", s=120, color=bars.patches[0].get_facecolor(), edgecolors="k", linewidths=2, zorder=3)
-    ax.set_xticks(x, [f"{t}\n{s}" for t, s in table.columns], fontsize=7)
-    ax.set_ylabel("success %")
-    ax.set_ylim(0, 105)
-    ax.set_title(f"{table.title} (bars: ours ± 95 % Wilson; ticks: paper)", fontsize=8)
-    ax.legend(fontsize=6, ncol=4, loc="upper right")
-    fig.tight_layout()
-    with atomic_path(path, keep_suffix=True) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-
-
 def tables_dir(results: Path, base_seed: int, kind: str = "tables") -> Path:
     """Where the tables (or figures) of a base seed go: the published seed's in ``results/tables``,
     any other seed's (the tuning seed 0) in ``results/tables/seed<S>``, so they are never mistaken."""
@@ -544,7 +540,12 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
            f"records at base seed {base_seed} under {results}/runs/*/episodes.jsonl; each record names its git revision (CSV).")
     if not cells and read.records:
         pre += f" No records at base seed {base_seed}; records exist at base seed(s) {seeds}: `bench tables --seed {seeds[0]}`."
-    grids = [paper_grid(t, cells) for t in TABLES.values()]
+    small = sorted({c.group[3] for c in cells.values()} - {"paper"})
+    if small:
+        pre += (f" Profile(s) {', '.join(small)}: reduced training budgets and trials — these cells test the pipeline, "
+                "they are not comparable with the paper's numbers.")
+    flatness = training_flatness(results, cells)
+    grids = [paper_grid(t, cells, flatness) for t in TABLES.values()]
     grids += [stages_grid(cells), comparisons_grid(cells), claims_grid(cells), ood_drop_grid(cells), cells_grid(cells),
               headline_grid(cells), claims_summary_grid(cells), *(compact_table_grid(t, cells) for t in TABLES.values())]
     if only:
@@ -555,10 +556,9 @@ def write_tables(results: Path, base_seed: int, only: list[str] | None = None, r
             p = tables_dir(results, base_seed) / f"{g.key}.{ext}"
             write_text_atomic(p, text)
             written.append(p)
-        if g.key in TABLES:
-            p = tables_dir(results, base_seed, "figures") / f"{g.key}.png"
-            figure(TABLES[g.key], cells, p)
-            written.append(p)
+    from bench.figures import write_figures  # the paper tables', ablations' and per-stage figures
+
+    written += write_figures(cells, tables_dir(results, base_seed, "figures"), [g.key for g in grids])
     if base_seed == REPORT_BASE_SEED:
         written += [d for d in docs if update_blocks(Path(d), {g.key: g for g in grids}, pre)]
     return {"records": len(read.records), "cells": len(cells), "problems": read.problems, "written": written, "seeds": seeds}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -92,7 +93,11 @@ def load_model(path: Path, cfg: SIDConfig, demo_set: str) -> SIDModel:
     return SIDModel(meta, field, policy)
 
 
-def train_sid(demos, task: str, cfg: SIDConfig, profile: Profile, log=print) -> dict:
+def _log_stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)  # training chatter never mixes into a command's stdout (`--json`)
+
+
+def train_sid(demos, task: str, cfg: SIDConfig, profile: Profile, log=_log_stderr) -> dict:
     """Train field + policy + ID head from a demo set; returns the meta dict and the nets."""
     info = tasks.get_task(task)
     stage_keys = [s.object_key for s in info.env_cls.stages]

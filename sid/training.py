@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from bench.dataset import Normalizer
+from bench.progress import QuietBar, progress
 from sid.configuration_sid import SIDConfig
 from sid.data import ACTION_DIM, GRIPPER_DIM, PROGRESS_DIM, TERM_DIM, Augmenter, Frames
 from sid.modeling_sid import FieldNet, SIDPolicyNet
@@ -108,6 +109,16 @@ def field_input(X: np.ndarray, omega: list[Omega], keys: np.ndarray, sigma_p: fl
     return torch.as_tensor(p, dtype=torch.float32), torch.as_tensor(rot6d(X[:, :3, :3]), dtype=torch.float32)
 
 
+def _train_bar(steps: int, what: str, log):
+    """The bar of a training (bench.progress: on a terminal, with the loss); none without ``log``."""
+    return QuietBar(steps) if log is None else progress(steps, f"[sid] {what}", "step")
+
+
+def _log_every(steps: int) -> int:
+    """Off a terminal, ``log`` gets a loss line every this many steps (a multiple of 50: about 10 lines)."""
+    return 50 * max(1, steps // 500)
+
+
 def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[str], cfg: SIDConfig, steps: int,
                 rng: np.random.Generator, log=None) -> tuple[FieldNet, list]:
     """Regress f_θ(x, k) on v*(x)/σ at poses drawn uniformly in each key's Ω (§III-B)."""
@@ -134,6 +145,7 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, steps))
     g = torch.Generator().manual_seed(seed)
     curve = []
+    bar, every = _train_bar(steps, "field", log), _log_every(steps)
     for step in range(steps):
         idx = torch.randint(len(Y), (cfg.field_batch,), generator=g)
         loss = (net(p[idx], r6[idx], K[idx]) - Y[idx]).pow(2).sum(1).mean()
@@ -141,10 +153,13 @@ def train_field(X_demo: list[np.ndarray], omega: list[Omega], symmetries: list[s
         loss.backward()
         opt.step()
         sched.step()
+        bar.update(1)
         if step % 50 == 0 or step == steps - 1:
             curve.append((step, loss.item()))
-            if log:
+            bar.set_postfix_str(f"loss {curve[-1][1]:.5f}", refresh=False)
+            if log and bar.disable and (step % every == 0 or step == steps - 1):
                 log(f"field step {step}/{steps} loss {loss.item():.5f}")
+    bar.close()
     return net, curve
 
 
@@ -200,6 +215,7 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
     bce = torch.nn.BCEWithLogitsLoss()
     curve = []
     t0 = time.time()
+    bar, every = _train_bar(steps, "policy", log), _log_every(steps)
     for step in range(steps):
         idb, odb = _tensors(aug.id_batch(cfg.batch)), _tensors(aug.ood_batch(cfg.ood_batch))
         cond = net.condition(idb["points"], idb["mask"], idb["width"], idb["task"], idb["progress"])
@@ -217,10 +233,13 @@ def train_policy(aug: Augmenter, n_tasks: int, cfg: SIDConfig, steps: int, seed:
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         opt.step()
         sched.step()
+        bar.update(1)
         if step % 50 == 0 or step == steps - 1:
             acc = float(((logits > 0).float() == labels).float().mean())
             curve.append((step, flow.item(), head.item(), acc))
-            if log:
+            bar.set_postfix_str(f"flow {curve[-1][1]:.4f} id {curve[-1][2]:.4f} acc {acc:.3f}", refresh=False)
+            if log and bar.disable and (step % every == 0 or step == steps - 1):
                 log(f"policy step {step}/{steps} flow {float(flow):.4f} id {float(head):.4f} acc {acc:.3f} "
                     f"({time.time() - t0:.0f}s)")
+    bar.close()
     return net, norm, stats, curve

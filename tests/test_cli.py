@@ -54,28 +54,33 @@ def test_run_json_summary():
     assert len(s["stage_success"]) == 3 and s["average_length"] == 3.0
 
 
-def _readme_section(title: str) -> str:
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+def _doc_section(doc: str, title: str) -> str:
+    text = (Path(__file__).resolve().parents[1] / doc).read_text()
     return text.split(f"## {title}", 1)[1].split("\n## ", 1)[0]
 
 
-def test_readme_adding_a_baseline_example_runs_as_written(tmp_path, _results_in_tmp):
-    sec = _readme_section("Adding a baseline")
+def test_the_documented_method_example_runs_as_written(tmp_path, monkeypatch):
+    """docs/adding_a_method.md's example, its commands run as written from a fresh directory: the
+    records land in outputs/ (bench run's default), never in the published results/."""
+    monkeypatch.delenv("SID_BENCH_RESULTS", raising=False)
+    sec = _doc_section("docs/adding_a_method.md", "A complete example")
     code = sec.split("```python", 1)[1].split("```", 1)[0]
     assert code.lstrip().startswith("# my_policy.py")
     (tmp_path / "my_policy.py").write_text(code)
     cmds = [ln.strip() for ln in sec.splitlines() if ln.strip().startswith(".venv/bin/bench")]
     assert any("--method my_policy.py:HoldStill" in c for c in cmds) and any(" tables" in c for c in cmds)
+    env = {k: v for k, v in os.environ.items() if k != "SID_BENCH_RESULTS"}
     for c in cmds:
         args = c.split()[1:]
-        r = subprocess.run([*BENCH, *args], cwd=tmp_path, capture_output=True, text=True, timeout=600, env={**os.environ})
+        r = subprocess.run([*BENCH, *args], cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
         assert r.returncode == 0, (c, r.stderr[-2000:])
     from bench.records import read_all
 
-    recs = read_all(_results_in_tmp).records
+    recs = read_all(tmp_path / "outputs").records
     assert sorted(r["trial"] for r in recs if r["method"] == "hold-still") == [0, 1]
     assert all(r["failure_reason"] == "terminated" for r in recs)  # it holds still, then gives up: an honest 0
-    assert "hold-still" in (_results_in_tmp / "tables" / "seed0" / "cells.md").read_text()  # the tuning seed's folder
+    assert "hold-still" in (tmp_path / "outputs" / "tables" / "seed0" / "cells.md").read_text()  # the tuning seed's folder
+    assert not (tmp_path / "results").exists()
 
 
 def test_list_methods_finds_the_registered_ones():

@@ -279,3 +279,13 @@ def test_the_readme_headline_block_is_regenerated_from_the_records(tmp_path):
     plain.write_text("no markers\n")
     write_tables(res, base_seed=1000, current_env=_all_current, current_method=_m1_current, docs=(plain,))
     assert plain.read_text() == "no markers\n"
+
+
+def test_tables_of_a_reduced_profile_say_so(tmp_path):
+    res = tmp_path / "results"
+    _write(res, [_rec("dp3", "pnp_box", "ood", "ood", i, True, profile="smoke") for i in range(2)])
+    write_tables(res, base_seed=1000, current_env=_all_current, current_method=_m1_current)
+    assert "Profile(s) smoke: reduced training budgets" in (res / "tables" / "table1_static.md").read_text()
+    _write(tmp_path / "paper", [_rec("dp3", "pnp_box", "ood", "ood", i, True) for i in range(2)])
+    write_tables(tmp_path / "paper", base_seed=1000, current_env=_all_current, current_method=_m1_current)
+    assert "Profile(s)" not in (tmp_path / "paper" / "tables" / "table1_static.md").read_text()

@@ -25,6 +25,7 @@ import torch
 
 from bench.atomic import atomic_path, write_json_atomic
 from bench.contract import Profile
+from bench.progress import progress as progress_bar
 
 CHECKPOINT = "model.pt"
 LOSS_CURVE = "loss_curve.json"
@@ -140,11 +141,20 @@ def n_train_steps(train_steps: int, profile: Profile) -> int:
 
 
 def progress_printer(name: str, task: str):
-    """Progress of a long training on stderr, about every 10 % of the steps."""
+    """Progress of a long training on stderr: on a terminal a bar (bench.progress) with the loss, rate
+    and ETA; off one a line about every 10 % of the steps. Display only."""
     t0 = time.time()
+    bar = None
 
     def progress(step: int, total: int, loss: float) -> None:
-        if step == total or step % max(1, total // 10) == 0:
+        nonlocal bar
+        if bar is None:  # at the first step run (a resumed training starts past 1)
+            bar = progress_bar(total, f"[{name}] {task} train", "step", initial=step - 1)
+        bar.set_postfix_str(f"loss {loss:.4f}", refresh=False)
+        bar.update(step - bar.n)
+        if bar.disable and (step == total or step % max(1, total // 10) == 0):
             print(f"[{name}] {task}: step {step}/{total} loss {loss:.4f} ({time.time() - t0:.0f}s)", file=sys.stderr, flush=True)
+        if step == total:
+            bar.close()
 
     return progress
