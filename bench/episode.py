@@ -5,12 +5,12 @@ disturbances; ``run_episode`` resets it to the episode's seed, steps a policy un
 succeeds, the policy terminates, the step budget runs out or the episode fails (physics blow-up,
 object off the table, policy exception), and returns an :class:`EpisodeResult`.
 
-Success is counted in stage order (docs/design.md §5: CALVIN's consecutive stages): stage k is credited only at a step where stages
-< k already are, and the episode succeeds once every stage is credited and the task's final check
-holds. A policy can reach the goal state out of order (pnp_box: the object dropped through the
-half-open flap, the flap pushed open afterwards); that is not a success, but the first step at which
-the task's final check held in any order is kept as ``final_state_step`` so the gap is reported
-(``bench tables``: the stages table), never hidden.
+An episode succeeds when the task is done (bench/scoring.py): the task's final check holds, in
+whatever order its stages were reached — or, for a task whose definition includes the order
+(``success_in_order``), once every stage is credited in order and the final check holds. Stages are
+credited in order (docs/design.md §5: CALVIN's consecutive stages; stage k only at a step where
+stages < k already are), which gives per-stage success and Average Length; ``in_order_success`` and
+``final_state_step`` (the first step the final check held) are recorded beside the headline.
 
 A policy has ``reset(episode: EpisodeContext)`` and ``act(obs) -> action | dict``; the dict form
 may carry ``action`` (one action or an (H, d) chunk executed in order) and ``terminate``.
@@ -30,6 +30,7 @@ import torch
 import tasks
 from bench.atomic import atomic_path
 from bench.contract import EpisodeContext
+from bench.scoring import FINAL_STATE, IN_ORDER, scoring_for
 from tasks.disturbances import DisturbanceWrapper
 from tasks.settings import get_setting
 
@@ -57,6 +58,8 @@ class EpisodeResult:
     placement: dict | None = None
     policy_stats: dict | None = None  # the policy's own episode_stats(), if it has them
     final_state_step: int | None = None  # first step at which the task's final check held, in any stage order
+    in_order_success: bool = False  # every stage credited in order and the final check held
+    scoring: str = FINAL_STATE  # how ``success`` was decided (bench/scoring.py)
 
     @property
     def final_state_success(self) -> bool:
@@ -92,7 +95,8 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
     n_stages = len(u.stages)
     progress, stage_steps = 0, [None] * n_stages
     frames = [] if video_path else None
-    failure, success, steps, final_step = None, False, 0, None
+    failure, success, steps, final_step, in_order = None, False, 0, None, False
+    scoring = scoring_for(ctx.task)
     try:
         policy.reset(ctx)
     except Exception as e:  # noqa: BLE001 — a policy's failure is the episode's result, not a crash
@@ -133,7 +137,8 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
         final = bool(info["success"][0])
         if final and final_step is None:
             final_step = steps
-        if progress == n_stages and final:
+        in_order = in_order or (progress == n_stages and final)
+        if in_order if scoring == IN_ORDER else final:
             success = True
             break
     if failure is None and not success:
@@ -153,7 +158,7 @@ def run_episode(env: gym.Env, policy, ctx: EpisodeContext, max_steps: int | None
         steps=steps, wall_s=round(time.time() - t0, 3), failure_reason=None if success else failure,
         ik_failures=int(u.agent.ik_failures), disturbance=dist, stage_steps=stage_steps,
         placement={k: [round(float(x), 4) for x in v] for k, v in u.placement.objects.items()},
-        policy_stats=stats, final_state_step=final_step,
+        policy_stats=stats, final_state_step=final_step, in_order_success=in_order, scoring=scoring,
     )
 
 

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from bench.scoring import normalise
+
 KEY_FIELDS = ("method", "task", "setting", "stream", "trial", "seed", "method_hash", "env_hash", "demo_set")
 RECORDS_NAME = "episodes.jsonl"
 
@@ -29,7 +31,8 @@ class ReadResult:
 
 
 def read_records(path: str | Path) -> ReadResult:
-    """All complete records of one file; torn or corrupt lines are skipped and listed."""
+    """All complete records of one file, scored by one rule (``bench.scoring.normalise``); torn or
+    corrupt lines are skipped and listed."""
     path = Path(path)
     out = ReadResult()
     if not path.exists():
@@ -49,7 +52,7 @@ def read_records(path: str | Path) -> ReadResult:
             why = "truncated last line (a run was killed mid-write)" if last else "corrupt line"
             out.problems.append(f"{path}:{i}: {why}; skipped")
             continue
-        out.records.append(rec)
+        out.records.append(normalise(rec))
     return out
 
 

@@ -65,6 +65,7 @@ class Cell:
 
     @property
     def k(self) -> int:
+        """Headline successes (records are read scored by one rule: bench.scoring)."""
         return sum(bool(r["success"]) for r in self.records)
 
     @property
@@ -310,7 +311,7 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
 
     g = Grid("stages", "Per-stage success and Average Length (multi-stage tasks)",
              ["Task", "Method", "Setting", "n", "Per-stage success % (stage: object/task key)", "Average Length",
-              "Final state, any order %"])
+              "Success %", "In order %", "Final state, any order %"])
     for (m, t, s, st), c in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0], kv[0][2], kv[0][3])):
         if c.n == 0 or c.records[0]["n_stages"] < 2:
             continue
@@ -324,15 +325,19 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
         per = np.stack(c.frame["stage_success"].to_list()).mean(axis=0)[:len(stages)].tolist()
         al = float(c.frame["average_length"].mean())
         fs = final_state_rate(c)
+        in_order = float(c.frame["in_order_success"].astype(bool).mean())
         g.rows.append([t, PAPER_LABEL.get(m, m), f"{s}@{st}", str(c.n),
                        " · ".join(f"{name} {_pct(p)}" for name, p in zip(stages, per, strict=False)), f"{al:.2f} / {len(stages)}",
-                       "—" if fs is None else _pct(fs)])
+                       _pct(c.rate), _pct(in_order), "—" if fs is None else _pct(fs)])
         g.csv_rows.append({"task": t, "method": m, "setting": s, "stream": st, "n": c.n,
                            **{f"stage_{j}": round(p, 4) for j, p in enumerate(per)}, "average_length": round(al, 4),
+                           "success_rate": round(c.rate, 4), "in_order_rate": round(in_order, 4),
                            "final_state_rate": "" if fs is None else round(fs, 4)})
-    g.notes.append("Per-stage success and Average Length count stages in order (README, Protocol: Success). Final state, "
-                   "any order: the episodes in which the task's final check held at some step in any stage order (not a "
-                   "success: out of order); — where the cell's records predate the field.")
+    g.notes.append("Success: the headline, as in Tables I–III — the task's final check held, in any stage order (the "
+                   "paper's rule), or for a task whose definition includes the order (multi_pnp_box) every stage in order. "
+                   "Per-stage success, Average Length and In order count stages in order (CALVIN; docs/protocol.md, "
+                   "Success). Final state, any order: the final check held at some step; — where the cell's records "
+                   "predate the field.")
     return g
 
 

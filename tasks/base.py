@@ -68,6 +68,10 @@ class SIDTaskEnv(BaseEnv):
     look_tcp: tuple[float, float, float, float] = (-0.12, 0.0, 0.42, 0.0)  # x, y, z, yaw of the TCP
     max_steps: int = 300
     disturbance_cases: tuple = ()  # tasks.disturbances.DisturbanceCase, ≥ 2 per task
+    # True when the task's definition includes the order of its stages (multi_pnp_box: "in a predefined
+    # order"): its success is then the stages completed in order; otherwise the task's final check
+    # holding, in whatever order it was reached (bench/scoring.py)
+    success_in_order: bool = False
 
     def __init__(self, *args, robot_uids="panda_sid", placement: str = "id", clutter: bool = False, **kwargs):
         self.placement_mode = placement

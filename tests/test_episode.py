@@ -73,14 +73,18 @@ class _Idle:
         return np.zeros(1)
 
 
-@pytest.mark.parametrize("rows, success, average_length, final_step", [
-    ([[1, 0, 0], [1, 1, 0], [1, 0, 1]], True, 3, 3),  # in order: a success at the final check
-    ([[0, 1, 0], [1, 0, 0], [1, 0, 1]], False, 1, 3),  # picked before the flap counted: goal state out of order
-    ([[1, 0, 0], [1, 1, 0], [1, 1, 0]], False, 2, None),  # never at the goal
+@pytest.mark.parametrize("task, rows, success, in_order, average_length, final_step", [
+    ("pnp_box", [[1, 0, 0], [1, 1, 0], [1, 0, 1]], True, True, 3, 3),  # in order: a success at the final check
+    ("pnp_box", [[0, 1, 0], [1, 0, 0], [1, 0, 1]], True, False, 1, 3),  # the goal reached out of order: the task is done
+    ("pnp_box", [[1, 0, 0], [1, 1, 0], [1, 1, 0]], False, False, 2, None),  # never at the goal
+    ("multi_pnp_box", [[1, 0, 0], [1, 1, 0], [1, 0, 1]], True, True, 3, 3),  # an ordered task, in order
+    ("multi_pnp_box", [[0, 1, 0], [1, 0, 0], [1, 0, 1]], False, False, 1, 3),  # its order is part of the task
 ])
-def test_stages_count_in_order_and_the_out_of_order_goal_state_is_kept(rows, success, average_length, final_step):
+def test_success_is_the_final_check_and_stages_count_in_order(task, rows, success, in_order, average_length, final_step):
     env = _ScriptedStages(rows)
-    r = run_episode(env, _Idle(), EpisodeContext("pnp_box", "id", "id", 0, 1, env))
-    assert (r.success, r.average_length, r.final_state_step) == (success, average_length, final_step)
+    r = run_episode(env, _Idle(), EpisodeContext(task, "id", "id", 0, 1, env))
+    assert (r.success, r.in_order_success, r.average_length, r.final_state_step) == (success, in_order, average_length,
+                                                                                     final_step)
     assert r.final_state_success == (final_step is not None) and r.to_dict()["final_state_success"] == r.final_state_success
+    assert r.scoring == ("in-order" if task == "multi_pnp_box" else "final-state")
     assert r.steps == (3 if success else env.max_steps) and (r.failure_reason is None) == success

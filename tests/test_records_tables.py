@@ -229,19 +229,40 @@ def test_methods_sharing_training_share_one_checkpoint(tmp_path, monkeypatch):
     assert checkpoint_dir(Open(), "pnp_box", "d1", p) != checkpoint_dir(Open(), "pnp_box", "d1", get_profile("paper"))
 
 
-def test_stages_table_shows_the_final_state_rate_beside_the_in_order_one(tmp_path):
+def test_the_headline_is_the_final_check_and_the_stages_table_keeps_the_in_order_rate(tmp_path):
     res = tmp_path / "results"
     # ACT: 2/10 in order, 3 more end in the goal state out of order; DP3's records predate the field
     recs = [_rec("act", "pnp_box", "id", "id", i, i < 2, final_state_success=i < 5, final_state_step=100 if i < 5 else None)
             for i in range(10)]
     recs += [_rec("dp3", "pnp_box", "id", "id", i, i < 4) for i in range(10)]
+    # multi_pnp_box's definition includes the order: an out-of-order final state is no success there
+    recs += [_rec("act", "multi_pnp_box", "id", "id", i, i < 1, final_state_success=i < 3, stage_success=[True] * 7,
+                  n_stages=7) for i in range(10)]
     _write(res, recs)
     write_tables(res, base_seed=1000)
-    rows = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "stages.csv"))}
-    assert float(rows["act"]["final_state_rate"]) == pytest.approx(0.5) and rows["dp3"]["final_state_rate"] == ""
-    t1 = {r["method"]: r for r in csv.DictReader(open(res / "tables" / "table1_static.csv")) if r["task"] == "pnp_box"
-          and r["setting"] == "id"}
-    assert t1["act"]["successes"] == "2"  # the paper tables count in order
+    rows = {(r["method"], r["task"]): r for r in csv.DictReader(open(res / "tables" / "stages.csv"))}
+    act = rows[("act", "pnp_box")]
+    assert float(act["final_state_rate"]) == pytest.approx(0.5) and rows[("dp3", "pnp_box")]["final_state_rate"] == ""
+    assert float(act["success_rate"]) == pytest.approx(0.5) and float(act["in_order_rate"]) == pytest.approx(0.2)
+    t1 = {(r["method"], r["task"]): r for r in csv.DictReader(open(res / "tables" / "table1_static.csv"))
+          if r["setting"] == "id"}
+    assert t1[("act", "pnp_box")]["successes"] == "5"  # the paper's rule: the task is done
+    assert t1[("dp3", "pnp_box")]["successes"] == "4"  # no final-state field: scored in order, as recorded
+    assert t1[("act", "multi_pnp_box")]["successes"] == "1"  # in a predefined order
+
+
+def test_records_are_read_scored_by_one_rule():
+    from bench.scoring import FINAL_STATE, IN_ORDER, normalise
+
+    old = _rec("act", "pnp_box", "id", "id", 0, False, final_state_success=True)
+    r = normalise(old)
+    assert (r["success"], r["in_order_success"], r["scoring"]) == (True, False, FINAL_STATE)
+    assert old["success"] is False  # the record itself is left as it was written
+    r = normalise(_rec("act", "multi_pnp_box", "id", "id", 0, False, final_state_success=True))
+    assert (r["success"], r["in_order_success"], r["scoring"]) == (False, False, IN_ORDER)
+    assert normalise(_rec("x", "pnp_box", "id", "id", 0, True))["scoring"] == IN_ORDER  # predates the field
+    new = _rec("act", "pnp_box", "id", "id", 0, True, in_order_success=False, scoring=FINAL_STATE)
+    assert normalise(new) is new
 
 
 def test_frame_has_one_row_per_episode(tmp_path):

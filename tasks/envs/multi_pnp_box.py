@@ -72,6 +72,7 @@ class MultiPnPBoxEnv(SIDTaskEnv):
                         distance=(0.05, 0.15), angle=(np.deg2rad(15), np.deg2rad(45))),
         DisturbanceCase("move_box", Trigger("lifted", "object_0", 0.03), "box", distance=(0.05, 0.15)),
     )
+    success_in_order = True  # the objects go into the box in a predefined order (the paper's task)
     max_steps = 1350  # ≈ 2.5 × the expert's median episode (≈ 535 steps in id)
 
     object_specs = OBJECTS
