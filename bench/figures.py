@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.atomic import atomic_path
-from bench.paper import METHODS, PAPER_LABEL, TABLES, PaperTable, paper_stream
+from bench.paper import METHODS, TABLES, PaperTable, method_label, paper_stream
 from bench.stats import wilson
 
 COLOURS: dict[str, str] = {
@@ -73,8 +73,10 @@ def colour(method: str) -> str:
     return FALLBACK_PALETTE[h % len(FALLBACK_PALETTE)]
 
 
-def label(method: str) -> str:
-    return PAPER_LABEL.get(method, method)
+def label(method: str, cells: Mapping | None = None) -> str:
+    """The method's legend entry: its paper label and the perception its records declare."""
+    seen = {str(c.records[0].get("perception")) for k, c in (cells or {}).items() if k[0] == method and c.n}
+    return method_label(method, seen)
 
 
 def _plt():
@@ -129,7 +131,8 @@ def paper_figure(table: PaperTable, cells: Mapping, path: Path) -> Path:
         vals = [_rate_err(c.k, c.n) if (c := _cell(cells, m, t, s)) else (np.nan, 0.0, 0.0) for t, s in table.columns]
         ys = [v[0] for v in vals]
         err = np.array([[v[1] for v in vals], [v[2] for v in vals]])
-        ax.bar(off, ys, w, yerr=err, capsize=2, color=colour(m), error_kw={"elinewidth": 0.8}, label=label(m), gid=f"bar:{m}")
+        ax.bar(off, ys, w, yerr=err, capsize=2, color=colour(m), error_kw={"elinewidth": 0.8}, label=label(m, cells),
+               gid=f"bar:{m}")
         paper = [table.numbers.get(m, {}).get(col) for col in table.columns]
         px = [o for o, p in zip(off, paper, strict=True) if p is not None]
         py = [p for p in paper if p is not None]
@@ -140,7 +143,7 @@ def paper_figure(table: PaperTable, cells: Mapping, path: Path) -> Path:
     ax.set_ylabel("success %")
     ax.set_ylim(0, 105)
     ax.set_title(f"{table.title} (bars: ours ± 95 % Wilson; ticks: the paper's number; no bar: no records)", fontsize=8)
-    handles = [Patch(color=colour(m), label=label(m)) for m in methods]
+    handles = [Patch(color=colour(m), label=label(m, cells)) for m in methods]
     handles.append(Line2D([], [], color="k", marker="_", linestyle="", markersize=10, label="paper"))
     ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.tight_layout()
@@ -207,7 +210,7 @@ def ablation_figure(cells: Mapping, path: Path) -> Path:
                  "(bars: ours ± 95 % Wilson; ticks: the paper's number)", fontsize=8)
     ms = list(dict.fromkeys(shown))
     if ms:
-        ax.legend(handles=[Patch(color=colour(m), label=label(m)) for m in ms], fontsize=7, loc="upper left",
+        ax.legend(handles=[Patch(color=colour(m), label=label(m, cells)) for m in ms], fontsize=7, loc="upper left",
                   bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.tight_layout()
     return _save(fig, path)
@@ -262,7 +265,7 @@ def stage_figure(task: str, cells: Mapping, path: Path) -> Path:
     for ax in axes[:, 0]:
         ax.set_ylabel("% through stage (in order)", fontsize=7)
     ms = [m for m in MAIN_METHODS if m in used]
-    fig.legend(handles=[Patch(color=colour(m), label=label(m)) for m in ms], fontsize=7, ncol=len(ms),
+    fig.legend(handles=[Patch(color=colour(m), label=label(m, cells)) for m in ms], fontsize=7, ncol=len(ms),
                loc="outside lower center", frameon=False)
     fig.suptitle(f"{task}: share of episodes through each stage, in order (bars ± 95 % Wilson)", fontsize=9)
     return _save(fig, path)

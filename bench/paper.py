@@ -13,7 +13,22 @@ from dataclasses import dataclass
 TASKS = ("open_drawer", "pour_water", "hang_tape", "hang_cup", "pnp_box", "multi_pnp_box")  # Table I's column order
 METHODS = ("act", "dp3", "pi0.5", "ret-bc", "mt3", "sid-open", "sid-closed")
 PAPER_LABEL = {"act": "ACT", "dp3": "DP3", "pi0.5": "π0.5", "ret-bc": "Ret-BC", "mt3": "MT3", "sid-open": "SID-O",
-               "sid-closed": "SID-C", "expert": "Expert (ours, privileged)"}
+               "sid-closed": "SID-C", "expert": "Expert",
+               # our variants, named as rows of the paper's tables (the tables add each row's perception)
+               "act-te": "ACT-TE", "sid-closed-icp": "SID-C", "sid-closed-noaug": "SID-C w/o aug",
+               "sid-open-noaug": "SID-O w/o aug", "sid-closed-nofield": "SID-C w/o field",
+               "sid-closed-noprogress": "SID-C w/o progress input"}
+PERCEPTION_LABEL = {"noisy-oracle": "noisy-oracle pose", "icp": "ICP pose", "rgb": "RGB images",
+                    "global-cloud": "global point cloud", "privileged-state": "privileged sim state"}
+
+
+def method_label(method: str, perceptions: set[str] | frozenset[str] = frozenset()) -> str:
+    """A method's name in a table or figure, with the perception its records declare: a row named by
+    the paper's label alone says nothing about how its poses were obtained."""
+    seen = sorted(set(perceptions) - {"None", "n/a", ""})
+    return PAPER_LABEL.get(method, method) + "".join(f" · {PERCEPTION_LABEL.get(p, p)}" for p in seen)
+
+
 NOT_REIMPLEMENTED = {"pi0.5": "not reimplemented (VLA pretrained on non-public data)"}
 TRAINING_DEMOS = {"act": 100, "dp3": 100, "pi0.5": 100, "ret-bc": 10, "mt3": 10, "sid-open": 2, "sid-closed": 2}
 ID_TRAINED = ("act", "dp3", "pi0.5")  # evaluated @id in dynamic and clutter (paper, Q2; docs/design.md §6)

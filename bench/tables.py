@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from bench.atomic import write_text_atomic
-from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, paper_stream
+from bench.paper import CLAIMS, NOT_REIMPLEMENTED, PAPER_LABEL, TABLES, PaperTable, method_label, paper_stream
 from bench.records import CELL_FIELDS, GROUP_FIELDS, final_state_successes, frame, read_all
 from bench.seeding import REPORT_BASE_SEED
 from bench.stats import mcnemar_exact, newcombe_diff, wilson
@@ -250,10 +250,27 @@ def _cell_notes(c: Cell) -> list[str]:
     return ([_ignored_note(c)] if c.ignored else []) + ([_stale_note(c)] if c.stale else [])
 
 
+def row_label(method: str, cells: dict[tuple, Cell]) -> str:
+    """A table row's name: the method and its perception, as its records declare it."""
+    return method_label(method, {str(c.records[0].get("perception")) for k, c in cells.items() if k[0] == method and c.n})
+
+
 def _methods_for(table: PaperTable, cells: dict[tuple, Cell]) -> list[str]:
+    """The rows of a paper table: the expert, the paper's methods, then the other methods with
+    records in its settings; a variant of a row (``sid-closed-icp``) right after its base row."""
     settings = set(table.settings)
     extra = sorted({m for (m, t, s, _) in cells if s in settings} - set(table.numbers) - {"expert"})
-    return ["expert", *table.numbers, *extra]
+    rows = ["expert", *table.numbers]
+    for m in extra:
+        base = next((b for b in sorted(rows, key=len, reverse=True) if m.startswith(b + "-")), None)
+        if base is None:
+            rows.append(m)
+        else:  # after the base row and the variants already placed behind it
+            i = rows.index(base) + 1
+            while i < len(rows) and rows[i].startswith(base + "-"):
+                i += 1
+            rows.insert(i, m)
+    return rows
 
 
 def training_flatness(results: Path, cells: dict[tuple, Cell]) -> dict[tuple[str, str], float]:
@@ -288,7 +305,7 @@ def paper_grid(table: PaperTable, cells: dict[tuple, Cell], flatness: dict[tuple
     header = ["Method", *[f"{t} {s.upper() if s in ('id', 'ood') else s}" for t, s in table.columns]]
     g = Grid(table.key, table.title, header)
     for m in _methods_for(table, cells):
-        row = [PAPER_LABEL.get(m, m) + (f" ({NOT_REIMPLEMENTED[m]})" if m in NOT_REIMPLEMENTED else "")]
+        row = [row_label(m, cells) + (f" ({NOT_REIMPLEMENTED[m]})" if m in NOT_REIMPLEMENTED else "")]
         for t, s in table.columns:
             stream = paper_stream(m, s)
             c = cells.get((m, t, s, stream))
@@ -326,7 +343,7 @@ def stages_grid(cells: dict[tuple, Cell]) -> Grid:
         al = float(c.frame["average_length"].mean())
         fs = final_state_rate(c)
         in_order = float(c.frame["in_order_success"].astype(bool).mean())
-        g.rows.append([t, PAPER_LABEL.get(m, m), f"{s}@{st}", str(c.n),
+        g.rows.append([t, row_label(m, cells), f"{s}@{st}", str(c.n),
                        " · ".join(f"{name} {_pct(p)}" for name, p in zip(stages, per, strict=False)), f"{al:.2f} / {len(stages)}",
                        _pct(c.rate), _pct(in_order), "—" if fs is None else _pct(fs)])
         g.csv_rows.append({"task": t, "method": m, "setting": s, "stream": st, "n": c.n,
@@ -425,7 +442,7 @@ def ood_drop_grid(cells: dict[tuple, Cell]) -> Grid:
         d = c_id.rate - c_ood.rate
         p_id, p_ood = t1.numbers.get(m, {}).get((t, "id")), t1.numbers.get(m, {}).get((t, "ood"))
         paper = None if p_id is None or p_ood is None else p_id - p_ood
-        g.rows.append([PAPER_LABEL.get(m, m), t, f"{_pct(c_id.rate)} n={c_id.n}{_marks(c_id)}",
+        g.rows.append([row_label(m, cells), t, f"{_pct(c_id.rate)} n={c_id.n}{_marks(c_id)}",
                        f"{_pct(c_ood.rate)} n={c_ood.n}{_marks(c_ood)}", f"{_pct(d)} [{_pct(lo)}, {_pct(hi)}]",
                        "" if paper is None else str(paper)])
         g.csv_rows.append({"method": m, "task": t, "n_id": c_id.n, "k_id": c_id.k, "n_ood": c_ood.n, "k_ood": c_ood.k,
@@ -464,7 +481,7 @@ def compact_grid(key: str, title: str, cols: list[tuple[str, str]], cells: dict[
     the reproduction report embed (the full cells, with intervals and n, are in the paper tables)."""
     g = Grid(key, title, ["Method", *[f"{t} {s}" for t, s in cols]])
     for m in methods:
-        row, any_cell = [PAPER_LABEL.get(m, m)], False
+        row, any_cell = [row_label(m, cells)], False
         for t, s in cols:
             c = cells.get((m, t, s, paper_stream(m, s)))
             paper = next((tb.numbers.get(m, {}).get((t, s)) for tb in TABLES.values() if (t, s) in tb.columns), None)

@@ -310,3 +310,18 @@ def test_tables_of_a_reduced_profile_say_so(tmp_path):
     _write(tmp_path / "paper", [_rec("dp3", "pnp_box", "ood", "ood", i, True) for i in range(2)])
     write_tables(tmp_path / "paper", base_seed=1000, current_env=_all_current, current_method=_m1_current)
     assert "Profile(s)" not in (tmp_path / "paper" / "tables" / "table1_static.md").read_text()
+
+
+def test_rows_name_their_perception_and_a_variant_follows_its_base_row(tmp_path):
+    res = tmp_path / "results"
+    recs = [_rec("sid-closed", "pnp_box", "ood", "ood", i, True, perception="noisy-oracle") for i in range(2)]
+    recs += [_rec("sid-closed-icp", "pnp_box", "ood", "ood", i, False, perception="icp") for i in range(2)]
+    recs += [_rec("expert", "pnp_box", "ood", "ood", i, True, perception="privileged-state") for i in range(2)]
+    _write(res, recs)
+    write_tables(res, base_seed=1000, current_env=_all_current, current_method=_m1_current)
+    rows = [line.split(" | ")[0].lstrip("| ") for line in (res / "tables" / "table1_static.md").read_text().splitlines()
+            if line.startswith("| ") and not line.startswith("| Method")]
+    assert rows[0] == "Expert · privileged sim state"
+    i = rows.index("SID-C · noisy-oracle pose")
+    assert rows[i + 1] == "SID-C · ICP pose"
+    assert "MT3" in rows  # a paper row without records keeps its plain name
