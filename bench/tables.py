@@ -240,10 +240,9 @@ def _ignored_note(c: Cell) -> str:
 
 
 def _stale_note(c: Cell) -> str:
-    parts = ([f"scene config (env {c.group[1]}; the current code's is {c.current_env})"] if c.stale_env else [])
-    parts += [f"method config (method {c.group[0]}; the current code's is {c.current_method})"] if c.stale_method else []
-    return (f"† {c.method} {c.task} {c.setting}@{c.stream}: recorded on an earlier {' and '.join(parts)}: re-run it "
-            "with `bench run` to measure the current code")
+    parts = (["scene config"] if c.stale_env else []) + (["method config"] if c.stale_method else [])
+    return (f"† {c.method} {c.task} {c.setting}@{c.stream}: recorded on an earlier {' and '.join(parts)} (the CSV names "
+            "both hashes; docs/changelog.md what changed): re-run it with `bench run` to measure the current code")
 
 
 def _cell_notes(c: Cell) -> list[str]:

@@ -138,7 +138,7 @@ class SIDTaskEnv(BaseEnv):
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         with torch.device(self.device):
             rng = self._batched_episode_rng[int(env_idx[0])]
-            self.placement = sample_placement(self.placement_spec, self.placement_mode, rng)
+            self.placement = sample_placement(self.placement_spec, self.placement_mode, rng, self.symmetries)
             self._place_objects(self.placement, rng)
             if self.clutter:
                 self._place_distractors(rng)

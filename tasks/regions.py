@@ -6,7 +6,8 @@ episode's objects come from:
 
 - ``id``: every object inside its ID region (the demonstration region);
 - ``ood``: every object outside its ID region by a margin (≥ 5 cm in position or ≥ 20° in yaw),
-  inside the workspace; the start look pose is perturbed as well;
+  inside the workspace; the start look pose is perturbed as well. For an object declared symmetric
+  about its z axis a yaw changes nothing, so it is OOD by position alone (≥ 5 cm);
 - ``workspace``: anywhere in the workspace, ID included (the ``@workspace`` stream of ``dynamic`` and
   ``clutter``); the start look pose is perturbed as in ``ood``.
 
@@ -56,18 +57,19 @@ class Region:
         return (xmin - 1e-9 <= x <= xmax + 1e-9 and ymin - 1e-9 <= y <= ymax + 1e-9
                 and abs(_wrap(yaw - self.nominal_yaw)) <= self.ws_yaw_half + 1e-9)
 
-    def ood_margin(self, x: float, y: float, yaw: float) -> tuple[float, float]:
-        """(distance outside the ID box in m, angle outside the ID yaw range in rad); 0 = inside."""
+    def ood_margin(self, x: float, y: float, yaw: float, symmetric: bool = False) -> tuple[float, float]:
+        """(distance outside the ID box in m, angle outside the ID yaw range in rad); 0 = inside.
+        ``symmetric``: the object is symmetric about its z axis, so its yaw is never outside."""
         dx = max(0.0, abs(x - self.nominal[0]) - self.id_half[0])
         dy = max(0.0, abs(y - self.nominal[1]) - self.id_half[1])
-        dyaw = max(0.0, abs(_wrap(yaw - self.nominal_yaw)) - self.id_yaw_half)
+        dyaw = 0.0 if symmetric else max(0.0, abs(_wrap(yaw - self.nominal_yaw)) - self.id_yaw_half)
         return float(np.hypot(dx, dy)), float(dyaw)
 
-    def is_ood(self, x: float, y: float, yaw: float) -> bool:
-        dpos, dyaw = self.ood_margin(x, y, yaw)
+    def is_ood(self, x: float, y: float, yaw: float, symmetric: bool = False) -> bool:
+        dpos, dyaw = self.ood_margin(x, y, yaw, symmetric)
         return self.in_workspace(x, y, yaw) and (dpos >= OOD_POS_MARGIN - 1e-9 or dyaw >= OOD_YAW_MARGIN - 1e-9)
 
-    def sample(self, mode: str, rng: np.random.RandomState) -> tuple[float, float, float]:
+    def sample(self, mode: str, rng: np.random.RandomState, symmetric: bool = False) -> tuple[float, float, float]:
         if mode == "nominal":
             return (self.nominal[0], self.nominal[1], self.nominal_yaw)
         if mode == "id":
@@ -78,7 +80,7 @@ class Region:
         for _ in range(10_000):
             x, y = rng.uniform(xmin, xmax), rng.uniform(ymin, ymax)
             yaw = self.nominal_yaw + rng.uniform(-1, 1) * self.ws_yaw_half
-            if mode == "workspace" or self.is_ood(x, y, yaw):
+            if mode == "workspace" or self.is_ood(x, y, yaw, symmetric):
                 return float(x), float(y), float(yaw)
         raise RuntimeError("could not sample an OOD placement; the workspace is too small")
 
@@ -104,13 +106,15 @@ class Placement:
     mode: str
 
 
-def sample_placement(spec: PlacementSpec, mode: str, rng: np.random.RandomState) -> Placement:
-    """Sample every object's (x, y, yaw) under ``mode`` with pairwise separation, and the look pose."""
+def sample_placement(spec: PlacementSpec, mode: str, rng: np.random.RandomState,
+                     symmetries: dict[str, str] | None = None) -> Placement:
+    """Sample every object's (x, y, yaw) under ``mode`` with pairwise separation, and the look pose.
+    ``symmetries``: the task's object symmetries (``"z"``: OOD by position alone)."""
     if mode not in PLACEMENT_MODES:
         raise ValueError(f"unknown placement mode {mode!r}; choose from {PLACEMENT_MODES}")
     keys = list(spec.regions)
     for _ in range(5000):
-        objs = {k: spec.regions[k].sample(mode, rng) for k in keys}
+        objs = {k: spec.regions[k].sample(mode, rng, (symmetries or {}).get(k) == "z") for k in keys}
         ok = all(
             np.hypot(objs[a][0] - objs[b][0], objs[a][1] - objs[b][1]) >= spec.separation(a, b)
             for i, a in enumerate(keys) for b in keys[i + 1:]

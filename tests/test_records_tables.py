@@ -161,7 +161,8 @@ def test_a_cell_prefers_the_current_scene_config_and_marks_one_recorded_on_an_ea
     assert rows["act"]["n"] == "10" and rows["act"]["stale_env"] == "1"
     md = (res / "tables" / "table1_static.md").read_text()
     assert "50 [24, 76] n=10†" in md and "50 [15, 85] n=4*" in md
-    assert "† act pnp_box ood@ood: recorded on an earlier scene config (env old; the current code's is new)" in md
+    assert "† act pnp_box ood@ood: recorded on an earlier scene config (the CSV names both hashes" in md
+    assert rows["act"]["env_hash"] == "old"
     # the real tasks' current hashes: the recorded config of a task that changed is judged stale
     from bench.env_config import env_hash
     from bench.tables import current_env_hash
@@ -186,7 +187,7 @@ def test_a_cell_prefers_the_current_method_config_and_marks_one_recorded_on_an_e
     assert rows["sid-open"]["n"] == "10" and rows["sid-open"]["stale_method"] == "1" and rows["sid-open"]["stale_env"] == "0"
     assert rows["my-plugin"]["stale_method"] == "0"
     md = (res / "tables" / "table1_static.md").read_text()
-    assert "† sid-open pnp_box ood@ood: recorded on an earlier method config (method old; the current code's is new)" in md
+    assert "† sid-open pnp_box ood@ood: recorded on an earlier method config (the CSV names both hashes" in md
     assert "my-plugin pnp_box ood@ood: recorded" not in md
     # the real registry: a registered method's current hash, None for a name it does not know
     from bench.contract import method_hash

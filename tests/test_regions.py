@@ -22,11 +22,14 @@ def test_regions_are_honest(task):
 
 @pytest.mark.parametrize("task", sorted(tasks.TASKS))
 def test_placements_fall_in_their_regions(task):
-    spec = tasks.get_task(task).env_cls.placement_spec
+    """Every object of every sampled placement is where its mode says, with its declared symmetry:
+    an object symmetric about z is OOD by ≥ 5 cm in position alone (a yaw changes nothing for it)."""
+    cls = tasks.get_task(task).env_cls
+    spec, sym = cls.placement_spec, cls.symmetries
     for mode in ("id", "ood", "workspace"):
         rng = np.random.RandomState(7)
-        for _ in range(50):
-            pl = sample_placement(spec, mode, rng)
+        for _ in range(200 if mode == "ood" else 50):
+            pl = sample_placement(spec, mode, rng, sym)
             for key, (x, y, yaw) in pl.objects.items():
                 r = spec.regions[key]
                 assert r.in_workspace(x, y, yaw)
@@ -34,13 +37,28 @@ def test_placements_fall_in_their_regions(task):
                     assert r.in_id(x, y, yaw)
                 if mode == "ood":
                     dpos, dyaw = r.ood_margin(x, y, yaw)
-                    assert dpos >= OOD_POS_MARGIN - 1e-9 or dyaw >= OOD_YAW_MARGIN - 1e-9
+                    if sym.get(key) == "z":
+                        assert dpos >= OOD_POS_MARGIN - 1e-9, (key, x, y)
+                    else:
+                        assert dpos >= OOD_POS_MARGIN - 1e-9 or dyaw >= OOD_YAW_MARGIN - 1e-9
                     assert not r.in_id(x, y, yaw)
             shift, rot = map(np.asarray, pl.look_offset)
             if mode == "id":
                 assert not shift.any() and not rot.any()
             else:
                 assert np.linalg.norm(shift) <= LOOK_SHIFT_MAX + 1e-9 and np.linalg.norm(rot) <= LOOK_ROT_MAX + 1e-9
+
+
+def test_a_symmetric_object_is_not_ood_by_yaw_alone():
+    r = Region(nominal=(0.0, 0.0), id_half=(0.05, 0.05), workspace=(-0.3, 0.3, -0.3, 0.3))
+    assert r.is_ood(0.0, 0.0, np.deg2rad(31)) and not r.is_ood(0.0, 0.0, np.deg2rad(31), symmetric=True)
+    assert r.is_ood(0.11, 0.0, 0.0, symmetric=True)
+    # without its symmetry, pour_water's cup is sometimes "OOD" while inside its ID box by position
+    cls = tasks.get_task("pour_water").env_cls
+    cup = cls.placement_spec.regions["cup"]
+    rng = np.random.RandomState(0)
+    plain = [sample_placement(cls.placement_spec, "ood", rng).objects["cup"] for _ in range(200)]
+    assert any(cup.ood_margin(x, y, yaw)[0] < OOD_POS_MARGIN for x, y, yaw in plain)
 
 
 def test_placement_is_a_function_of_the_seed():
@@ -94,3 +112,20 @@ def test_box_placements_keep_the_flap_push_within_reach(task):
         for _ in range(100):
             x, y, yaw = sample_placement(spec, mode, rng).objects["box"]
             assert farthest(x, y, yaw) <= FLAP_PUSH_REACH + 1e-9
+
+
+def test_the_ood_stream_places_symmetric_objects_outside_the_id_box():
+    """The episodes themselves (the env's own sampling from the episode seed): pour_water's OOD
+    episode 25 at base seed 1000 once put the cup inside the ID box, OOD by yaw alone."""
+    from bench.episode import make_env
+    from bench.seeding import episode_seed
+
+    env = make_env("pour_water", "ood", "ood")
+    try:
+        cup = env.unwrapped.placement_spec.regions["cup"]
+        for i in (25, 26, 27):
+            env.reset(seed=episode_seed("pour_water", "ood", "ood", i, 1000))
+            x, y, yaw = env.unwrapped.placement.objects["cup"]
+            assert cup.ood_margin(x, y, yaw)[0] >= OOD_POS_MARGIN - 1e-9, (i, x, y)
+    finally:
+        env.close()
