@@ -81,7 +81,15 @@ def _load_methods(names: list[str]):
 def cmd_run(args) -> int:
     import tasks
     from bench.contract import get_profile
-    from bench.evaluator import EvaluationError, cell_records, default_methods, evaluate, results_dir, streams_for
+    from bench.evaluator import (
+        EvaluationError,
+        cell_records,
+        check_contract,
+        default_methods,
+        evaluate,
+        results_dir,
+        streams_for,
+    )
     from bench.progress import progress as bar_of
     from bench.renderer_check import RendererUnavailable, check_renderer
     from tasks.settings import get_setting
@@ -109,6 +117,8 @@ def cmd_run(args) -> int:
     except RendererUnavailable as e:
         raise UsageError(str(e)) from None
     try:
+        for m in methods:
+            check_contract(m)
         rule = "; ".join(f"{m.name} @{', @'.join(streams_for(m, args.setting))}" for m in methods)
     except EvaluationError as e:
         raise UsageError(str(e)) from None

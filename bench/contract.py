@@ -29,7 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -72,31 +72,64 @@ class DemoRequest:
     placement: str = "id"
 
 
-@dataclass
+class PrivilegedAccess(PermissionError):
+    """A non-privileged method asked for the simulator or its ground truth."""
+
+
 class EpisodeContext:
-    """What a policy learns about the episode it is reset to."""
+    """What a policy learns about the episode it is reset to.
 
-    task: str
-    setting: str
-    stream: str
-    index: int
-    seed: int
-    env: Any  # the (wrapped) gym env; only privileged methods (the expert) may read sim state through it
-    rng: np.random.Generator = field(default=None)  # the only randomness a policy may use
+    Any method reads: the episode's identity (task, setting, stream, index, seed), ``rng`` (the only
+    randomness a policy may use), ``object_model(key, n)`` (geometry, never a pose), and what a
+    perception simulator needs from the scene: ``corrupt_segmentation`` (the setting's switch) and
+    ``lookalike_of`` (which active distractor imitates which object key). Only a privileged method
+    (the expert) reads the simulator itself through ``env``; for any other method the evaluator
+    builds the context with ``privileged=False`` and ``env`` raises :class:`PrivilegedAccess`.
+    """
 
-    def __post_init__(self):
-        if self.rng is None:
-            self.rng = np.random.default_rng(self.seed)
+    def __init__(self, task: str, setting: str, stream: str, index: int, seed: int, env: Any = None,
+                 rng: np.random.Generator | None = None, privileged: bool = True):
+        self.task, self.setting, self.stream, self.index, self.seed = task, setting, stream, index, seed
+        self.rng = rng if rng is not None else np.random.default_rng(seed)
+        self.privileged = privileged
+        self._env = env
+
+    def __repr__(self) -> str:
+        return (f"EpisodeContext({self.task!r}, {self.setting!r}, {self.stream!r}, index={self.index}, seed={self.seed}, "
+                f"privileged={self.privileged})")
+
+    @property
+    def env(self) -> Any:
+        """The (wrapped) gym env: the simulator, for a privileged method only."""
+        if not self.privileged:
+            raise PrivilegedAccess(f"episode.env is the simulator: only a privileged method may read it (task {self.task}); "
+                                   "a policy reads its declared observations, episode.object_model and episode.lookalike_of")
+        return self._env
+
+    @property
+    def corrupt_segmentation(self) -> bool:
+        """Whether the setting's segmentation-corruption model is on (docs/design.md §7)."""
+        from tasks.settings import get_setting
+
+        return get_setting(self.setting).corrupt_segmentation
+
+    @property
+    def lookalike_of(self) -> list[str | None]:
+        """Per active distractor of the episode, the object key it imitates, or None (scene geometry:
+        a perception simulator's input, delivered by the evaluator; empty outside ``clutter``)."""
+        from bench.object_model import lookalike_targets
+
+        return lookalike_targets(self._env)
 
     def object_model(self, key: str, n: int = 4096) -> np.ndarray:
         """Surface points (n, 3) of object ``key`` in its own frame, articulated parts at their current
         joint pose: the model a pose estimator is given (a CAD mesh for FoundationPose). Geometry only,
         never a pose; any method may read it (:mod:`bench.object_model`)."""
-        if self.env is None:
+        if self._env is None:
             raise RuntimeError("this episode has no env, so no object models")
         from bench.object_model import object_model
 
-        return object_model(self.env, key, n)
+        return object_model(self._env, key, n)
 
 
 @runtime_checkable

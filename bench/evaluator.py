@@ -170,7 +170,7 @@ def run_job(job: Job) -> tuple[Job, dict]:
 
     method, policy, _ = trained_policy(job)
     env = _env_for(job)
-    ctx = EpisodeContext(job.task, job.setting, job.stream, job.index, job.seed, env)
+    ctx = EpisodeContext(job.task, job.setting, job.stream, job.index, job.seed, env, privileged=method.privileged)
     video = None
     if job.video_dir:
         video = os.path.join(job.video_dir, f"{method.name}_{job.task}_{job.setting}@{job.stream}_{job.index:03d}.mp4")
@@ -229,10 +229,22 @@ def make_record(res: dict, job: Job, cell: CellRun, base_seed: int, invocation: 
     return rec
 
 
+PRIVILEGED_OBSERVATIONS = ("state",)  # the simulator's full state: the expert's, never a learned method's
+
+
+def check_contract(method) -> None:
+    """Refuse a method whose declared observations its contract does not allow (docs/adding_a_method.md)."""
+    asked = [o for o in method.observations if o in PRIVILEGED_OBSERVATIONS]
+    if asked and not method.privileged:
+        raise EvaluationError(f"method {method.name!r} asks for the privileged observation(s) {', '.join(asked)} "
+                              "but is not privileged (set privileged = True only for a method that may read sim state)")
+
+
 def plan_cells(methods, task: str, setting: str, trials: int, base_seed: int, profile: Profile,
                done: set[tuple], max_steps: int | None = None, video_dir: str | None = None) -> list[CellRun]:
     cells = []
     for m in methods:
+        check_contract(m)
         demo_set = NO_DEMOS
         if m.demos is not None and m.demos.n > 0:
             from bench.demos import DemoError, demo_set_id

@@ -7,8 +7,9 @@ the flap out: a closed box seen from above shows mostly its flap, and a registra
 body alone fits the body's floor to the lid. The extra parts' geometry is read from their collision
 shapes, which in this project are all primitives (``tasks.primitives`` builds both from one list).
 
-This is the one read of the simulator a non-privileged method may make, through
-:meth:`bench.contract.EpisodeContext.object_model`; it gives geometry, never a pose.
+These are the reads of the simulator a non-privileged method may make, through
+:meth:`bench.contract.EpisodeContext.object_model` and ``EpisodeContext.lookalike_of``: geometry,
+never a pose.
 """
 
 from __future__ import annotations
@@ -56,3 +57,23 @@ def object_model(env, key: str, n: int = 4096) -> np.ndarray:
         for b in extra:
             shapes += collision_shapes(b, T_inv @ pose_to_matrix(b.pose))
     return ShapeSet(shapes).surface_points(n).astype(np.float32)
+
+
+def lookalike_targets(env) -> list[str | None]:
+    """Per active distractor of the episode (the order of ``distractor_label``): the object key whose
+    look-alike it is, or None. A task declares its look-alikes by shape only
+    (``clutter_lookalikes``, the first pool entries); each goes to the object whose extents (sorted)
+    are nearest in log ratio — pnp_box's cube to ``object``, not the box; open_drawer's bar to the
+    drawer, not the cabinet. Scene geometry, as the renderer's segments are: a perception
+    simulator's input, not something a policy reads."""
+    u = getattr(env, "unwrapped", env)
+    if env is None or not getattr(u, "clutter", False):
+        return []
+    n_look = len(u.clutter_lookalikes())
+    ext = {k: np.sort(np.ptp(s.surface_points(2000), 0)) for k, s in u.object_shapes.items()}
+
+    def nearest(pool: int) -> str:
+        e = np.sort(np.ptp(u.distractor_shapes[pool].surface_points(2000), 0))
+        return min(ext, key=lambda k: float(np.abs(np.log(np.maximum(e, 1e-4) / np.maximum(ext[k], 1e-4))).max()))
+
+    return [nearest(i) if i < n_look else None for i in u.active_distractors]

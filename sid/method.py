@@ -26,11 +26,9 @@ from bench.dataset import Normalizer
 from sid.configuration_sid import SIDConfig
 from sid.data import Augmenter, gripper_levels, load_frames, policy_input
 from sid.modeling_sid import FieldNet, SIDPolicyNet
-from sid.perception import Canonicaliser, lookalike_targets
+from sid.perception import Canonicaliser
 from sid.pipeline import BINARY_LEVELS, SIDController
 from sid.training import Omega, build_policy, demo_states, field_input, fit_omega, ood_start_views, train_field, train_policy
-
-CORRUPTED_SETTINGS = ("clutter", "dynamic")  # docs/design.md §7: segmentation corruption ON there
 
 
 class CheckpointMismatch(Exception):
@@ -151,8 +149,8 @@ class SIDPolicy:
         self.rng = episode.rng
         self.gen = torch.Generator().manual_seed(int(episode.rng.integers(2**31)))
         models = episode.object_model if self.cfg.perception == "icp" else None
-        self.canon = Canonicaliser(self.refs, episode.setting in CORRUPTED_SETTINGS, episode.rng, self.cfg.perception,
-                                   models=models, lookalike_of=lookalike_targets(episode.env))
+        self.canon = Canonicaliser(self.refs, episode.corrupt_segmentation, episode.rng, self.cfg.perception,
+                                   models=models, lookalike_of=episode.lookalike_of)
         field_fn = self.model.field_step if self.field_on else (lambda x, s: np.zeros(6))
         self.ctrl = SIDController(self.cfg, self.closed, self.model.meta["stage_keys"], self.canon, field_fn,
                                   self._chunk, self._p_id, self.grip_levels)

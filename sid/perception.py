@@ -18,7 +18,8 @@ Segmentation corruption (ON in ``clutter`` and ``dynamic``; per query, from the 
   centroid, which for pnp_box's box reaches the pick object 10 cm away; experiments/stray_fix/);
 - confusion with a same-size distractor: a tracker that drifts onto a look-alike. A confusion starts
   with probability 0.02 per query while a look-alike *of the queried object* is in view
-  (:func:`lookalike_targets`: not any look-alike, or pnp_box's box could drift onto the 2.5 cm cube
+  (``EpisodeContext.lookalike_of``, from ``bench.object_model.lookalike_targets``: not any look-alike,
+  or pnp_box's box could drift onto the 2.5 cm cube
   that imitates the pick object; experiments/lookalike_fix/) and lasts a geometric number of
   queries (mean 5). While confused the target segment *and* the pose estimate are the distractor's.
 
@@ -375,26 +376,6 @@ class Canonicaliser:
             if len(p) >= 20:
                 out[int(i)] = p
         return out
-
-
-def lookalike_targets(env) -> list[str | None]:
-    """Per active distractor of the episode (the order of ``distractor_label``): the object key whose
-    look-alike it is, or None. A task declares its look-alikes by shape only
-    (``clutter_lookalikes``, the first pool entries); each goes to the object whose extents (sorted)
-    are nearest in log ratio — pnp_box's cube to ``object``, not the box; open_drawer's bar to the
-    drawer, not the cabinet. Scene geometry, as the renderer's segments are: a perception
-    simulator's input, not something a policy reads."""
-    u = getattr(env, "unwrapped", env)
-    if env is None or not getattr(u, "clutter", False):
-        return []
-    n_look = len(u.clutter_lookalikes())
-    ext = {k: np.sort(np.ptp(s.surface_points(2000), 0)) for k, s in u.object_shapes.items()}
-
-    def nearest(pool: int) -> str:
-        e = np.sort(np.ptp(u.distractor_shapes[pool].surface_points(2000), 0))
-        return min(ext, key=lambda k: float(np.abs(np.log(np.maximum(e, 1e-4) / np.maximum(ext[k], 1e-4))).max()))
-
-    return [nearest(i) if i < n_look else None for i in u.active_distractors]
 
 
 def _image_size(K: np.ndarray) -> int:

@@ -38,6 +38,7 @@ class NoisyPolicy:
 
 class Noisy(Method):
     name = "noisy-expert"
+    privileged = True  # the expert plus noise: it reads sim state
     observations = ("state",)
     eval_streams = ("id", "workspace")
 

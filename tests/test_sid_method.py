@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from bench.object_model import lookalike_targets
 from sid.configuration_sid import SIDConfig
 from sid.data import TERM_DIM, Augmenter, Frames, StageSegment, close_steps, grasp_odometry, held_at_start
 from sid.method import SIDClosed, SIDOpen
@@ -23,7 +24,6 @@ from sid.perception import (
     NoisyOraclePose,
     SegmentCorruptor,
     erode_segment,
-    lookalike_targets,
     points_near,
     segment_pixels,
 )

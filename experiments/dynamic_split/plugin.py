@@ -1,6 +1,6 @@
 """Experiment (issue 5; README.md here): which half of the `dynamic` setting breaks SID-closed on pour_water,
 the external disturbance (env side) or the segmentation corruption it also turns on (policy side,
-sid.method.CORRUPTED_SETTINGS)? Tuning seed 0 only.
+EpisodeContext.corrupt_segmentation)? Tuning seed 0 only.
 
 - ``ClosedCleanSegments``: SID-closed whose canonicaliser sees the episode as uncorrupted; the env's
   disturbances are unchanged (the runner, not the policy, applies them).
@@ -8,6 +8,7 @@ sid.method.CORRUPTED_SETTINGS)? Tuning seed 0 only.
 - ``ClosedNoErosion`` / ``ClosedNoFragment`` / ``ClosedNoStray``: the corruption with one part off.
 - ``ClosedTurns`` (experiments/recovery_turns/plugin.py) is re-used unchanged.
 """
+import copy
 from dataclasses import replace
 
 from bench.contract import EpisodeContext
@@ -34,7 +35,9 @@ class _UncorruptedPolicy(_Delegate):
     """Only the setting the canonicaliser is told about changes."""
 
     def reset(self, episode: EpisodeContext) -> None:
-        self.inner.reset(replace(episode, setting="id"))  # "id" is not in CORRUPTED_SETTINGS
+        clean = copy.copy(episode)
+        clean.setting = "id"  # the canonicaliser reads corrupt_segmentation from the setting: off in "id"
+        self.inner.reset(clean)
 
 
 class _WrappedClosed(SIDClosed):
