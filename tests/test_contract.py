@@ -42,7 +42,7 @@ def test_a_non_privileged_context_refuses_the_simulator_but_gives_geometry():
     env = object()
     ctx = EpisodeContext("pnp_box", "clutter", "id", 0, 7, env, privileged=False)
     with pytest.raises(PrivilegedAccess, match="only a privileged method"):
-        ctx.env
+        _ = ctx.env
     assert ctx.corrupt_segmentation and not EpisodeContext("pnp_box", "id", "id", 0, 7, env).corrupt_segmentation
     assert EpisodeContext("pnp_box", "id", "id", 0, 7, env).env is env  # the expert's (privileged) context
     assert isinstance(ctx.rng, np.random.Generator)
