@@ -491,7 +491,8 @@ def compact_grid(key: str, title: str, cols: list[tuple[str, str]], cells: dict[
             g.rows.append(row)
     g.notes.append("ours / paper, success %. Ours: the published base seed, n in the full table (50 paired episodes "
                    "a cell unless it says otherwise); the paper's: 50 real-robot trials. dynamic and clutter: ACT and "
-                   "DP3 @id, the others @workspace (the paper's rule). — : no records.")
+                   "DP3 @id, the others @workspace (the paper's rule). — : no records; † : recorded on an earlier scene or "
+                   "method config, to be re-run (the full table's notes say which).")
     return g
 
 
