@@ -161,6 +161,12 @@ def _env_for(job: Job):
     return _WORKER["env"]
 
 
+def video_stem(method: str, task: str, setting: str, stream: str, trial: int, seed: int) -> str:
+    """The file stem of an episode's video (``bench run --video DIR``): the episode seed in the name
+    keeps the videos of different base seeds apart (bench report html finds them by it)."""
+    return f"{method}_{task}_{setting}@{stream}_{int(trial):03d}_seed{int(seed)}"
+
+
 def run_job(job: Job) -> tuple[Job, dict]:
     """Run one episode; returns the job and its result as a dict (also in worker processes)."""
     import torch
@@ -173,7 +179,7 @@ def run_job(job: Job) -> tuple[Job, dict]:
     ctx = EpisodeContext(job.task, job.setting, job.stream, job.index, job.seed, env, privileged=method.privileged)
     video = None
     if job.video_dir:
-        video = os.path.join(job.video_dir, f"{method.name}_{job.task}_{job.setting}@{job.stream}_{job.index:03d}.mp4")
+        video = os.path.join(job.video_dir, video_stem(method.name, job.task, job.setting, job.stream, job.index, job.seed) + ".mp4")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # the same float reductions in every process (W = 1 equals W = 2)
     try:

@@ -11,10 +11,10 @@ cell (a cell of Tables I–III of one of the paper's methods), one success and o
 (``tables/``, ``figures/``), so the folder is a snapshot that opens anywhere; videos, which are large,
 are linked by their path relative to the page. Inline CSS, no script, nothing fetched from a network.
 
-Videos are matched to the cell's records by ``bench run``'s file name,
-``<method>_<task>_<setting>@<stream>_<trial:03d>.mp4`` (or ``.webm``) anywhere under
-``<results>/videos/``; the name carries no base seed, so that folder should hold only the published
-seed's videos (the newest file wins when a name occurs twice).
+Videos are matched to the cell's records by ``bench run``'s file name
+(``bench.evaluator.video_stem``: ``<method>_<task>_<setting>@<stream>_<trial:03d>_seed<episode seed>``,
+``.mp4`` or ``.webm``) anywhere under ``<results>/videos/``; the episode seed keeps the videos of
+different base seeds apart (the newest file wins when a name occurs twice).
 
 The page is built in a temp folder beside ``--out`` and renamed into place; an existing ``--out``
 is replaced only when it holds an earlier page. Bad input (no records at the base seed, no tables)
@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote
 
+from bench.evaluator import video_stem
 from bench.paper import PAPER_LABEL, TABLES, paper_stream
 from bench.records import read_all
 from bench.seeding import REPORT_BASE_SEED
@@ -116,11 +117,6 @@ def table_html(t: MdTable, preamble_shown: str = "") -> str:
 
 
 # ---------------------------------------------------------------------------------------------- videos
-def video_stem(method: str, task: str, setting: str, stream: str, trial: int) -> str:
-    """The stem of the file ``bench run --video DIR`` writes for an episode (bench.evaluator.run_job)."""
-    return f"{method}_{task}_{setting}@{stream}_{int(trial):03d}"
-
-
 def find_videos(videos_dir: Path) -> dict[str, Path]:
     """Video stem → file, anywhere under ``videos_dir`` (the newest when a stem occurs twice)."""
     found: dict[str, Path] = {}
@@ -144,7 +140,7 @@ def pick_videos(cell, videos: dict[str, Path]) -> tuple[Episode | None, Episode 
     picked: dict[bool, Episode] = {}
     for r in sorted(cell.records, key=lambda r: r["trial"]):
         ok = bool(r["success"])
-        v = videos.get(video_stem(cell.method, cell.task, cell.setting, cell.stream, r["trial"]))
+        v = videos.get(video_stem(cell.method, cell.task, cell.setting, cell.stream, r["trial"], r["seed"]))
         if ok not in picked and v is not None:
             picked[ok] = Episode(r, v)
     return picked.get(True), picked.get(False)

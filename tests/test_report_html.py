@@ -10,8 +10,9 @@ from urllib.parse import unquote, urlsplit
 import pytest
 
 from bench.cli import build_parser, cmd_report_html, main
+from bench.evaluator import video_stem
 from bench.paper import TABLES
-from bench.report_html import ReportHtmlError, parse_table_md, video_stem, write_report
+from bench.report_html import ReportHtmlError, parse_table_md, write_report
 from bench.tables import write_tables
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -110,8 +111,8 @@ def test_the_page_renders_every_table_and_links_only_files_that_exist(tmp_path):
     # bench run --video names: one success (trial 0) and one failure (trial 8) of SID-C pnp_box dynamic@workspace
     vids = res / "videos" / "pnp_box_dynamic"
     vids.mkdir(parents=True)
-    ok = vids / f"{video_stem('sid-closed', 'pnp_box', 'dynamic', 'workspace', 0)}.mp4"
-    bad = vids / f"{video_stem('sid-closed', 'pnp_box', 'dynamic', 'workspace', 8)}.webm"
+    ok = vids / f"{video_stem('sid-closed', 'pnp_box', 'dynamic', 'workspace', 0, 1000)}.mp4"
+    bad = vids / f"{video_stem('sid-closed', 'pnp_box', 'dynamic', 'workspace', 8, 1008)}.webm"
     ok.write_bytes(b"\x00\x00\x00\x18ftypmp42\x00\x00\x00\x00mp42isom")
     bad.write_bytes(b"\x1aE\xdf\xa3\x9fB\x86\x81\x01")
     out = tmp_path / "site" / "report"
